@@ -1,0 +1,43 @@
+# The project's commands. `make run` is the main job, `make test` runs the tests.
+SHELL := /bin/bash
+.DEFAULT_GOAL := help
+export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
+RUN = source ./env.sh &&
+
+SCENARIO ?= case1_wave
+CONTROLLER ?= mpc_apso_ntsmc
+MODE ?= graph
+OUT ?=
+
+.PHONY: help setup test test-fast lint run paper bench clean
+
+help:
+	@echo "make setup  - create .venv (pinned deps) and colcon-build the workspace"
+	@echo "make run    - run one scenario [SCENARIO= CONTROLLER= MODE=graph|inprocess|realtime OUT=]"
+	@echo "make paper  - run the paper's 6 scenarios x controllers, tables and figures [MODE= OUT=]"
+	@echo "make test   - run the test suite"
+	@echo "make bench  - run the benchmarks [OUT=]"
+	@echo "make lint   - ruff check"
+
+setup:
+	@./scripts/setup.sh
+
+test: setup
+	@$(RUN) python -m pytest tests -q -p no:cacheprovider
+
+lint: setup
+	@$(RUN) ruff check src tests scripts
+
+run: setup
+	@$(RUN) python -m auv_bringup.run --scenario "$(SCENARIO)" --controller "$(CONTROLLER)" \
+	  --mode "$(MODE)" $(if $(OUT),--out "$(OUT)")
+
+paper: setup
+	@$(RUN) python -m auv_bringup.paper --mode "$(if $(filter graph,$(MODE)),graph,inprocess)" \
+	  $(if $(OUT),--out "$(OUT)")
+
+bench: setup
+	@$(RUN) python -m auv_bringup.bench $(if $(OUT),--out "$(OUT)")
+
+clean:
+	rm -rf build install log

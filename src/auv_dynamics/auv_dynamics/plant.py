@@ -1,0 +1,165 @@
+"""Fixed-step simulation of the 5-DOF plant (MODEL_SPEC sections 2-3 and 11).
+
+The integrated state is ``x = [eta; nu_r]``: pose in NED [m, rad] and the body velocity
+relative to the water [m/s, rad/s]. The plant reports the velocity over ground
+``nu = nu_r + nu_c``. Yaw is integrated continuously (unwrapped); wrapping happens only at
+the message interface.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from auv_dynamics.kinematics import THETA_ABORT
+from auv_dynamics.model import VehicleModel
+from auv_dynamics.params import VehicleParams
+
+__all__ = ['rk4_step', 'Plant', 'PlantState', 'PitchLimitExceeded']
+
+
+class PitchLimitExceeded(RuntimeError):  # noqa: N818 (reads as the event)
+    """The simulated pitch left the region where the Euler-angle model is valid."""
+
+
+def rk4_step(f: Callable[[NDArray[np.float64]], NDArray[np.float64]],
+             x: NDArray[np.float64], dt: float) -> NDArray[np.float64]:
+    """One classical 4th-order Runge-Kutta step of ``x_dot = f(x)`` with step ``dt`` [s]."""
+    k1 = f(x)
+    k2 = f(x + 0.5 * dt * k1)
+    k3 = f(x + 0.5 * dt * k2)
+    k4 = f(x + dt * k3)
+    return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+@dataclass(frozen=True)
+class PlantState:
+    """Snapshot of the plant at time ``t`` [s].
+
+    Attributes
+    ----------
+    t : float
+        Simulation time [s].
+    eta : ndarray, shape (5,)
+        ``[x, y, z, theta, psi]`` in NED [m, rad]; psi unwrapped.
+    nu : ndarray, shape (5,)
+        Body velocity over ground ``[u, v, w, q, r]`` [m/s, rad/s].
+    nu_r : ndarray, shape (5,)
+        Body velocity relative to the water.
+    """
+
+    t: float
+    eta: NDArray[np.float64]
+    nu: NDArray[np.float64]
+    nu_r: NDArray[np.float64]
+
+
+class Plant:
+    """The simulated vehicle: holds the state and advances it with RK4.
+
+    Parameters
+    ----------
+    params : VehicleParams
+        The *true* vehicle (the controllers have their own nominal parameters).
+    dt : float
+        Integration step [s] (default 0.01 s, MODEL_SPEC 11).
+    substeps : int
+        RK4 sub-steps per :meth:`step` call (``dt / substeps`` each).
+    eta0, nu0 : array_like, shape (5,)
+        Initial pose [m, rad] and initial velocity over ground [m/s, rad/s].
+    current0 : array_like, shape (3,)
+        Current at t = 0 [m/s, NED], so that ``nu(0) = nu0`` over ground (spec 3.3).
+    """
+
+    def __init__(self, params: VehicleParams, dt: float = 0.01, substeps: int = 1,
+                 eta0: ArrayLike = (0.0,) * 5, nu0: ArrayLike = (0.0,) * 5,
+                 current0: ArrayLike = (0.0, 0.0, 0.0)) -> None:
+        if not (np.isfinite(dt) and dt > 0.0):
+            raise ValueError(f'dt: must be a finite step > 0 s, got {dt}')
+        if int(substeps) != substeps or substeps < 1:
+            raise ValueError(f'substeps: must be an integer >= 1, got {substeps}')
+        self.model = VehicleModel(params)
+        self.dt = float(dt)
+        self.substeps = int(substeps)
+        self._initial = (self._vector('eta0', eta0, 5), self._vector('nu0', nu0, 5),
+                         self._vector('current0', current0, 3))
+        self.reset()
+
+    @staticmethod
+    def _vector(name: str, value: ArrayLike, n: int) -> NDArray[np.float64]:
+        arr = np.asarray(value, dtype=float)
+        if arr.shape != (n,):
+            raise ValueError(f'{name}: expected shape ({n},), got {arr.shape}')
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f'{name}: entries must be finite, got {arr.tolist()}')
+        return arr.copy()
+
+    def reset(self, eta0: ArrayLike | None = None, nu0: ArrayLike | None = None,
+              current0: ArrayLike | None = None) -> None:
+        """Return to the initial state (or to a new one) at t = 0."""
+        eta = self._initial[0] if eta0 is None else self._vector('eta0', eta0, 5)
+        nu = self._initial[1] if nu0 is None else self._vector('nu0', nu0, 5)
+        cur = self._initial[2] if current0 is None else self._vector('current0', current0, 3)
+        self._x = np.concatenate([eta, nu - self.model.current_body(eta, cur)])
+        self._current = cur.copy()
+        self._t = 0.0
+        self._steps = 0
+
+    @property
+    def t(self) -> float:
+        """Simulation time [s] (``step count * dt``, no accumulated rounding)."""
+        return self._t
+
+    @property
+    def state(self) -> PlantState:
+        """Current state; ``nu`` uses the current of the last step (held)."""
+        eta = self._x[:5].copy()
+        nu_r = self._x[5:].copy()
+        nu = nu_r + self.model.current_body(eta, self._current)
+        return PlantState(t=self._t, eta=eta, nu=nu, nu_r=nu_r)
+
+    def step(self, tau: ArrayLike, current_ned: ArrayLike = (0.0, 0.0, 0.0),
+             tau_disturbance: ArrayLike = (0.0,) * 5) -> PlantState:
+        """Advance one step ``dt`` with ``tau`` and the current held (zero-order hold).
+
+        Parameters
+        ----------
+        tau : array_like, shape (5,)
+            Generalised thruster force ``B T`` [N, N, N, N m, N m].
+        current_ned : array_like, shape (3,)
+            NED current [m/s] held over the step.
+        tau_disturbance : array_like, shape (5,)
+            External disturbance wrench [N, N m], added to ``tau``.
+
+        Returns
+        -------
+        PlantState
+            The state at ``t + dt``.
+
+        Raises
+        ------
+        ValueError
+            Non-finite or wrongly shaped input (the state is left unchanged).
+        PitchLimitExceeded
+            ``|theta|`` beyond 85 deg, where the 5-DOF Euler model is invalid.
+        """
+        total = self._vector('tau', tau, 5) + self._vector('tau_disturbance', tau_disturbance, 5)
+        cur = self._vector('current_ned', current_ned, 3)
+        h = self.dt / self.substeps
+        x = self._x
+        for _ in range(self.substeps):
+            x = rk4_step(lambda s: self.model.state_derivative(s, total, cur), x, h)
+        if not np.all(np.isfinite(x)):
+            raise FloatingPointError(f'plant state became non-finite at t = {self._t:.3f} s')
+        if abs(x[3]) > THETA_ABORT:
+            raise PitchLimitExceeded(
+                f'|theta| = {abs(x[3]):.3f} rad exceeds {THETA_ABORT:.3f} rad at '
+                f't = {self._t:.3f} s: the Euler-angle model is invalid near +-pi/2')
+        self._x = x
+        self._current = cur
+        self._steps += 1
+        self._t = self._steps * self.dt
+        return self.state

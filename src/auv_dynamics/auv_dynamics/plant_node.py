@@ -1,0 +1,238 @@
+"""``plant`` node: the simulated 5-DOF vehicle on the bus.
+
+Subscribes
+    ``/auv/thrusters/setpoint`` (``sensor_msgs/JointState``, effort [N]),
+    ``/auv/disturbance/current`` (``TwistStamped``, NED [m/s]) and
+    ``/auv/disturbance/wrench`` (``WrenchStamped``, body [N, N m]).
+Publishes
+    ``/auv/odometry`` (``nav_msgs/Odometry``) and, in lockstep mode, ``/clock``.
+
+Modes
+-----
+``lockstep`` (simulation): the plant owns time. It publishes ``/clock`` and the odometry at
+``t_n``, waits until the thruster setpoints stamped ``t_n`` (and, if
+``lockstep.expect_disturbance``, the disturbance stamped ``t_n``) have arrived, integrates one
+step and repeats. Nothing runs faster or slower than the slowest node, and a run is
+deterministic. If no answer arrives for ``lockstep.resend_period`` wall seconds the odometry is
+published again (consumers ignore repeated stamps). The run ends after ``duration`` seconds of
+simulated time; the node then exits.
+
+``realtime`` (hardware-in-the-loop): a wall timer steps the plant every ``dt``; the latest
+setpoints are used while younger than ``input_timeout``, otherwise zero thrust (safe output).
+
+Safe behaviour: a malformed setpoint (NaN/Inf, wrong length, unknown thruster names) is
+rejected with a throttled error naming the problem and the last valid setpoint stays in use.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from auv_msgs_py.geometry import time_to_ns
+from auv_msgs_py.node_runtime import RunFinished, StartupError, run_node
+from auv_msgs_py.params import ParamSpec, declare, values
+from auv_msgs_py.qos import qos_for
+from auv_msgs_py.shared import default_config_path
+from auv_thrust_alloc.allocation import ThrusterConfig, allocation_matrix
+from geometry_msgs.msg import TwistStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from auv_dynamics.config import load_vehicle_file
+from auv_dynamics.params import ConfigError
+from auv_dynamics.plant import PitchLimitExceeded, Plant
+from auv_msgs_py import conversions as cv
+
+PARAMS = (
+    ParamSpec('vehicle_file', '', 'vehicle YAML (empty: share/auv_dynamics/config/vehicle.yaml)',
+              read_only=True),
+    ParamSpec('mode', 'lockstep', "'lockstep' (owns /clock, waits for commands) or 'realtime'",
+              read_only=True),
+    ParamSpec('dt', 0.01, 'integration step [s]', (1e-4, 0.1), read_only=True),
+    ParamSpec('substeps', 1, 'RK4 sub-steps per step [-]', (1, 100), read_only=True),
+    ParamSpec('initial_pose', [0.0, 10.0, 0.0, 0.0, 0.0],
+              'eta(0) = [x, y, z, theta, psi] in odom_ned [m, m, m, rad, rad]', read_only=True),
+    ParamSpec('initial_velocity', [0.0] * 5,
+              'nu(0) over ground = [u, v, w, q, r] [m/s, rad/s]', read_only=True),
+    ParamSpec('duration', 100.0, 'simulated time after which the run ends, 0 = never [s]',
+              (0.0, 1e7), read_only=True),
+    ParamSpec('input_timeout', 0.1, 'realtime: setpoints older than this give zero thrust [s]',
+              (1e-3, 10.0)),
+    ParamSpec('lockstep.expect_disturbance', True,
+              'lockstep: also wait for the disturbance stamped t_n before stepping',
+              read_only=True),
+    ParamSpec('lockstep.wait_subscribers', 1,
+              'lockstep: odometry subscribers that must be present before t = 0 [-]', (0, 64),
+              read_only=True),
+    ParamSpec('lockstep.resend_period', 1.0,
+              'lockstep: wall time without an answer before the odometry is re-sent [s]',
+              (0.01, 60.0)),
+)
+
+
+class PlantNode(Node):
+    """Thin ROS wrapper of :class:`auv_dynamics.plant.Plant`."""
+
+    def __init__(self) -> None:
+        super().__init__('plant')
+        declare(self, PARAMS)
+        cfg = values(self, PARAMS)
+        if cfg['mode'] not in ('lockstep', 'realtime'):
+            raise StartupError(f"mode: expected 'lockstep' or 'realtime', got {cfg['mode']!r}")
+        path = cfg['vehicle_file'] or default_config_path('auv_dynamics', 'vehicle.yaml')
+        try:
+            params, thr = load_vehicle_file(path)
+            thrusters = ThrusterConfig(**{k: thr[k] for k in ('l_y', 'l_z', 't_min', 't_max')
+                                          if k in thr})
+            self.plant = Plant(params, dt=cfg['dt'], substeps=cfg['substeps'],
+                               eta0=cfg['initial_pose'], nu0=cfg['initial_velocity'])
+        except (ConfigError, ValueError, TypeError) as exc:
+            raise StartupError(f'plant: {exc}') from None
+        self.cfg = cfg
+        self.B = allocation_matrix(thrusters.l_y, thrusters.l_z)
+        self.t_min = np.asarray(thrusters.t_min)
+        self.t_max = np.asarray(thrusters.t_max)
+        self.dt_ns = time_to_ns(cfg['dt'])
+        self.step_index = 0
+        self.thrust = np.zeros(5)
+        self.thrust_ns: int | None = None           # stamp of the setpoint in use
+        self.thrust_wall = -np.inf                  # wall time it arrived (realtime)
+        self.current = np.zeros(3)
+        self.current_ns: int | None = None
+        self.wrench = np.zeros(5)
+        self.wrench_ns: int | None = None
+        self.started = False
+        self.finished = False
+        self.last_progress = time.monotonic()
+
+        self.pub_odom = self.create_publisher(
+            Odometry, '/auv/odometry', qos_for('/auv/odometry'))
+        self.pub_clock = (self.create_publisher(Clock, '/clock', qos_for('/clock'))
+                          if cfg['mode'] == 'lockstep' else None)
+        self.create_subscription(JointState, '/auv/thrusters/setpoint', self.on_setpoint,
+                                 qos_for('/auv/thrusters/setpoint'))
+        self.create_subscription(TwistStamped, '/auv/disturbance/current', self.on_current,
+                                 qos_for('/auv/disturbance/current'))
+        self.create_subscription(WrenchStamped, '/auv/disturbance/wrench', self.on_wrench,
+                                 qos_for('/auv/disturbance/wrench'))
+        if cfg['mode'] == 'lockstep':
+            self.create_timer(0.05, self.lockstep_watchdog)
+        else:
+            self.create_timer(cfg['dt'], self.realtime_tick)
+        self.get_logger().info(
+            f"plant ready: mode={cfg['mode']} dt={cfg['dt']} s vehicle={path}")
+
+    # -- time -----------------------------------------------------------------------------------
+    @property
+    def now_ns(self) -> int:
+        """Simulated time of the current state [ns] (exact multiple of dt)."""
+        return self.step_index * self.dt_ns
+
+    # -- inputs ---------------------------------------------------------------------------------
+    def on_setpoint(self, msg) -> None:
+        try:
+            ns, thrust = cv.thrust_from_msg(msg)
+        except cv.MessageError as exc:
+            self.get_logger().error(f'rejected setpoint: {exc}', throttle_duration_sec=1.0)
+            return
+        self.thrust = np.clip(thrust, self.t_min, self.t_max)
+        self.thrust_ns = ns
+        self.thrust_wall = time.monotonic()
+        self.try_advance()
+
+    def on_current(self, msg) -> None:
+        try:
+            ns, current = cv.current_from_msg(msg)
+        except cv.MessageError as exc:
+            self.get_logger().error(f'rejected current: {exc}', throttle_duration_sec=1.0)
+            return
+        self.current, self.current_ns = current, ns
+        self.try_advance()
+
+    def on_wrench(self, msg) -> None:
+        try:
+            ns, wrench = cv.wrench_from_msg(msg)
+        except cv.MessageError as exc:
+            self.get_logger().error(f'rejected disturbance wrench: {exc}',
+                                    throttle_duration_sec=1.0)
+            return
+        self.wrench, self.wrench_ns = wrench, ns
+        self.try_advance()
+
+    # -- lockstep -------------------------------------------------------------------------------
+    def publish_state(self) -> None:
+        state = self.plant.state
+        ns = self.now_ns
+        if self.pub_clock is not None:
+            self.pub_clock.publish(cv.clock_msg(ns))
+        self.pub_odom.publish(cv.odometry_to_msg(ns, state.eta, state.nu))
+        self.last_progress = time.monotonic()
+
+    def lockstep_watchdog(self) -> None:
+        if self.finished:
+            return
+        if not self.started:
+            if self.count_subscribers('/auv/odometry') < self.cfg['lockstep.wait_subscribers']:
+                self.get_logger().info('waiting for odometry subscribers', once=True)
+                return
+            self.started = True
+            self.get_logger().info('lockstep started at t = 0')
+            self.publish_state()
+            return
+        if time.monotonic() - self.last_progress > self.cfg['lockstep.resend_period']:
+            self.get_logger().warning(
+                f'no setpoint for t = {self.now_ns * 1e-9:.2f} s yet; re-sending odometry',
+                throttle_duration_sec=5.0)
+            self.publish_state()
+
+    def try_advance(self) -> None:
+        if self.cfg['mode'] != 'lockstep' or not self.started or self.finished:
+            return
+        now = self.now_ns
+        if self.thrust_ns != now:
+            return
+        if self.cfg['lockstep.expect_disturbance'] and (
+                self.current_ns != now or self.wrench_ns != now):
+            return
+        self.advance()
+        duration = self.cfg['duration']
+        if duration > 0.0 and self.now_ns >= time_to_ns(duration):
+            self.finished = True
+            self.publish_state()
+            self.get_logger().info(f'run finished at t = {self.now_ns * 1e-9:.2f} s')
+            raise RunFinished(0)
+        self.publish_state()
+
+    def advance(self) -> None:
+        tau = self.B @ self.thrust
+        try:
+            self.plant.step(tau, self.current, self.wrench)
+        except (PitchLimitExceeded, FloatingPointError) as exc:
+            self.get_logger().fatal(f'simulation lost: {exc}')
+            raise RunFinished(1) from None
+        self.step_index += 1
+
+    # -- realtime -------------------------------------------------------------------------------
+    def realtime_tick(self) -> None:
+        if time.monotonic() - self.thrust_wall > self.cfg['input_timeout']:
+            if np.any(self.thrust != 0.0):
+                self.get_logger().warning('setpoints stale: zero thrust',
+                                          throttle_duration_sec=1.0)
+            self.thrust = np.zeros(5)
+        self.advance()
+        state = self.plant.state
+        stamp = self.get_clock().now().nanoseconds
+        self.pub_odom.publish(cv.odometry_to_msg(stamp, state.eta, state.nu))
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``ros2 run auv_dynamics plant``."""
+    return run_node(PlantNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
+

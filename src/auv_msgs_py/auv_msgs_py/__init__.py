@@ -1,0 +1,3 @@
+"""The graph contract of the AUV stack: topic names, QoS, frame ids, parameter helpers and
+numpy <-> message conversions.
+"""

@@ -1,0 +1,244 @@
+"""numpy <-> message conversions of the graph, with validation.
+
+Every ``*_from_msg`` function raises :class:`MessageError` with a message that names the
+problem (NaN, wrong length, unknown names, wrong frame); the nodes catch it, log it
+throttled and keep their last valid input. Stamps are integer nanoseconds.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import TwistStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+from numpy.typing import ArrayLike, NDArray
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from auv_msgs_py.contract import BODY_FRAME, THRUSTER_NAMES, WORLD_FRAME
+from auv_msgs_py.geometry import euler_to_quaternion, quaternion_to_euler
+
+__all__ = [
+    'MessageError', 'stamp_to_ns', 'ns_to_stamp', 'clock_msg',
+    'odometry_to_msg', 'odometry_from_msg', 'twist_to_msg', 'twist_from_msg',
+    'wrench_to_msg', 'wrench_from_msg', 'thrust_to_msg', 'thrust_from_msg',
+    'status_to_msg', 'status_from_msg', 'current_to_msg', 'current_from_msg',
+]
+
+#: Largest roll [rad] accepted in a 5-DOF odometry message before it is rejected.
+MAX_ROLL = 1e-3
+
+
+class MessageError(ValueError):
+    """A message cannot be used: the text says which field and why."""
+
+
+def stamp_to_ns(stamp: Time) -> int:
+    """``builtin_interfaces/Time`` -> integer nanoseconds."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def ns_to_stamp(ns: int) -> Time:
+    """Integer nanoseconds -> ``builtin_interfaces/Time``."""
+    sec, nanosec = divmod(int(ns), 1_000_000_000)
+    return Time(sec=sec, nanosec=nanosec)
+
+
+def clock_msg(ns: int) -> Clock:
+    """``rosgraph_msgs/Clock`` at ``ns``."""
+    return Clock(clock=ns_to_stamp(ns))
+
+
+def _finite(name: str, values: ArrayLike, n: int) -> NDArray[np.float64]:
+    arr = np.asarray(values, dtype=float)
+    if arr.shape != (n,):
+        raise MessageError(f'{name}: expected {n} values, got shape {arr.shape}')
+    if not np.all(np.isfinite(arr)):
+        raise MessageError(f'{name}: contains NaN or Inf: {arr.tolist()}')
+    return arr
+
+
+def _check_frame(name: str, got: str, expected: str) -> None:
+    if got != expected:
+        raise MessageError(f'{name}: frame_id {got!r}, expected {expected!r}')
+
+
+# -- odometry ---------------------------------------------------------------------------------
+def odometry_to_msg(ns: int, eta: ArrayLike, nu: ArrayLike, frame_id: str = WORLD_FRAME,
+                    child_frame_id: str = BODY_FRAME) -> Odometry:
+    """5-DOF state -> ``nav_msgs/Odometry``.
+
+    Parameters
+    ----------
+    ns : int
+        Stamp [ns].
+    eta : array_like, shape (5,)
+        ``[x, y, z, theta, psi]`` in ``odom_ned`` [m, rad] (psi may be unwrapped; the
+        quaternion wraps it).
+    nu : array_like, shape (5,)
+        ``[u, v, w, q, r]`` in ``base_link_frd`` [m/s, rad/s]; roll rate p = 0.
+    """
+    eta = np.asarray(eta, dtype=float)
+    nu = np.asarray(nu, dtype=float)
+    msg = Odometry()
+    msg.header.stamp = ns_to_stamp(ns)
+    msg.header.frame_id = frame_id
+    msg.child_frame_id = child_frame_id
+    pos = msg.pose.pose.position
+    pos.x, pos.y, pos.z = float(eta[0]), float(eta[1]), float(eta[2])
+    q = msg.pose.pose.orientation
+    q.x, q.y, q.z, q.w = euler_to_quaternion(float(eta[3]), float(eta[4]))
+    _set_twist5(msg.twist.twist, nu)
+    return msg
+
+
+def odometry_from_msg(msg: Odometry, frame_id: str = WORLD_FRAME,
+                      child_frame_id: str = BODY_FRAME
+                      ) -> tuple[int, NDArray[np.float64], NDArray[np.float64]]:
+    """``nav_msgs/Odometry`` -> ``(ns, eta (5,), nu (5,))``; psi wrapped to [-pi, pi].
+
+    Raises
+    ------
+    MessageError
+        Wrong frames, NaN/Inf, an invalid quaternion or a roll angle (5-DOF model).
+    """
+    _check_frame('odometry header', msg.header.frame_id, frame_id)
+    _check_frame('odometry child', msg.child_frame_id, child_frame_id)
+    p = msg.pose.pose.position
+    q = msg.pose.pose.orientation
+    pos = _finite('odometry position', (p.x, p.y, p.z), 3)
+    quat = _finite('odometry orientation', (q.x, q.y, q.z, q.w), 4)
+    try:
+        phi, theta, psi = quaternion_to_euler(*quat)
+    except ValueError as exc:
+        raise MessageError(f'odometry orientation: {exc}') from None
+    if abs(phi) > MAX_ROLL:
+        raise MessageError(f'odometry orientation: roll {phi:.4f} rad; the model is 5-DOF')
+    nu = _get_twist5('odometry twist', msg.twist.twist)
+    eta = np.array([pos[0], pos[1], pos[2], theta, psi])
+    return stamp_to_ns(msg.header.stamp), eta, nu
+
+
+# -- 5-DOF twist and wrench -------------------------------------------------------------------
+def _set_twist5(twist, nu: NDArray[np.float64]) -> None:
+    twist.linear.x, twist.linear.y, twist.linear.z = float(nu[0]), float(nu[1]), float(nu[2])
+    twist.angular.x, twist.angular.y, twist.angular.z = 0.0, float(nu[3]), float(nu[4])
+
+
+def _get_twist5(name: str, twist) -> NDArray[np.float64]:
+    vals = _finite(name, (twist.linear.x, twist.linear.y, twist.linear.z, twist.angular.x,
+                          twist.angular.y, twist.angular.z), 6)
+    return vals[[0, 1, 2, 4, 5]]
+
+
+def twist_to_msg(ns: int, nu: ArrayLike, frame_id: str = BODY_FRAME) -> TwistStamped:
+    """Body velocity ``[u, v, w, q, r]`` [m/s, rad/s] -> ``TwistStamped`` (roll rate 0)."""
+    msg = TwistStamped()
+    msg.header.stamp = ns_to_stamp(ns)
+    msg.header.frame_id = frame_id
+    _set_twist5(msg.twist, np.asarray(nu, dtype=float))
+    return msg
+
+
+def twist_from_msg(msg: TwistStamped,
+                   frame_id: str = BODY_FRAME) -> tuple[int, NDArray[np.float64]]:
+    """``TwistStamped`` -> ``(ns, nu (5,))``; the roll rate is ignored."""
+    _check_frame('twist', msg.header.frame_id, frame_id)
+    return stamp_to_ns(msg.header.stamp), _get_twist5('twist', msg.twist)
+
+
+def current_to_msg(ns: int, current_ned: ArrayLike) -> TwistStamped:
+    """NED current [m/s] -> ``TwistStamped`` in ``odom_ned`` (angular part zero)."""
+    c = np.asarray(current_ned, dtype=float)
+    return twist_to_msg(ns, [c[0], c[1], c[2], 0.0, 0.0], frame_id=WORLD_FRAME)
+
+
+def current_from_msg(msg: TwistStamped) -> tuple[int, NDArray[np.float64]]:
+    """``TwistStamped`` in ``odom_ned`` -> ``(ns, current_ned (3,))``."""
+    ns, v = twist_from_msg(msg, frame_id=WORLD_FRAME)
+    return ns, v[:3]
+
+
+def wrench_to_msg(ns: int, tau: ArrayLike, frame_id: str = BODY_FRAME) -> WrenchStamped:
+    """``tau = [X, Y, Z, M, N]`` [N, N m] -> ``WrenchStamped`` (roll moment 0)."""
+    tau = np.asarray(tau, dtype=float)
+    msg = WrenchStamped()
+    msg.header.stamp = ns_to_stamp(ns)
+    msg.header.frame_id = frame_id
+    f, t = msg.wrench.force, msg.wrench.torque
+    f.x, f.y, f.z = float(tau[0]), float(tau[1]), float(tau[2])
+    t.x, t.y, t.z = 0.0, float(tau[3]), float(tau[4])
+    return msg
+
+
+def wrench_from_msg(msg: WrenchStamped,
+                    frame_id: str = BODY_FRAME) -> tuple[int, NDArray[np.float64]]:
+    """``WrenchStamped`` -> ``(ns, tau (5,))``; the roll moment is ignored."""
+    _check_frame('wrench', msg.header.frame_id, frame_id)
+    f, t = msg.wrench.force, msg.wrench.torque
+    vals = _finite('wrench', (f.x, f.y, f.z, t.x, t.y, t.z), 6)
+    return stamp_to_ns(msg.header.stamp), vals[[0, 1, 2, 4, 5]]
+
+
+# -- thrusters --------------------------------------------------------------------------------
+def thrust_to_msg(ns: int, thrust: ArrayLike,
+                  names: Sequence[str] = THRUSTER_NAMES) -> JointState:
+    """Thrust per thruster [N] -> ``JointState`` (``name`` + ``effort``)."""
+    msg = JointState()
+    msg.header.stamp = ns_to_stamp(ns)
+    msg.header.frame_id = BODY_FRAME
+    msg.name = list(names)
+    msg.effort = [float(x) for x in np.asarray(thrust, dtype=float)]
+    return msg
+
+
+def thrust_from_msg(msg: JointState, names: Sequence[str] = THRUSTER_NAMES
+                    ) -> tuple[int, NDArray[np.float64]]:
+    """``JointState`` -> ``(ns, thrust (n,))`` in the order of ``names``.
+
+    The message may list the thrusters in any order, but exactly the expected set.
+    """
+    got = list(msg.name)
+    if len(got) != len(msg.effort):
+        raise MessageError(f'thrust setpoint: {len(got)} names but {len(msg.effort)} efforts')
+    unknown = sorted(set(got) - set(names))
+    missing = sorted(set(names) - set(got))
+    if unknown or missing or len(got) != len(names):
+        raise MessageError(f'thrust setpoint: unknown thrusters {unknown}, missing {missing} '
+                           f'(expected {list(names)})')
+    effort = _finite('thrust setpoint effort', msg.effort, len(names))
+    index = {n: i for i, n in enumerate(got)}
+    return stamp_to_ns(msg.header.stamp), np.array([effort[index[n]] for n in names])
+
+
+# -- labelled status vectors ------------------------------------------------------------------
+def status_to_msg(fields: dict[str, float | ArrayLike]) -> Float64MultiArray:
+    """Labelled numeric status -> ``Float64MultiArray``.
+
+    Each entry becomes one ``layout.dim`` (``label`` = field name, ``size`` = number of
+    values); the values are concatenated in ``data``. Vector fields keep their length.
+    """
+    msg = Float64MultiArray()
+    data: list[float] = []
+    for name, value in fields.items():
+        arr = np.atleast_1d(np.asarray(value, dtype=float)).ravel()
+        msg.layout.dim.append(MultiArrayDimension(label=name, size=arr.size, stride=arr.size))
+        data.extend(float(x) for x in arr)
+    msg.data = data
+    return msg
+
+
+def status_from_msg(msg: Float64MultiArray) -> dict[str, NDArray[np.float64]]:
+    """Inverse of :func:`status_to_msg` (NaN allowed: statuses report missing values)."""
+    out: dict[str, NDArray[np.float64]] = {}
+    data = np.asarray(msg.data, dtype=float)
+    offset = 0
+    for dim in msg.layout.dim:
+        if offset + dim.size > data.size:
+            raise MessageError(f'status: field {dim.label!r} runs past the end of data')
+        out[dim.label] = data[offset:offset + dim.size].copy()
+        offset += dim.size
+    return out

@@ -1,0 +1,58 @@
+"""The Jazzy ``main()`` shape shared by every node of the stack.
+
+``rclpy.init()``, spin in ``try``, catch ``KeyboardInterrupt`` and
+``ExternalShutdownException``, ``destroy_node()`` and ``rclpy.try_shutdown()`` in ``finally``
+(``demo_nodes_py/topics/talker.py``). A node whose start-up fails with a configuration error
+prints one line naming the problem and exits with status 2 instead of a traceback.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Callable
+
+__all__ = ['run_node', 'StartupError', 'RunFinished']
+
+
+class StartupError(RuntimeError):
+    """A node cannot start (bad parameter, malformed file); the message names the cause."""
+
+
+class RunFinished(Exception):  # noqa: N818 (a signal, not an error)
+    """Raised from a callback to end the node's process with ``status``."""
+
+    def __init__(self, status: int = 0) -> None:
+        super().__init__(status)
+        self.status = status
+
+
+def run_node(factory: Callable[[], object], args: list[str] | None = None) -> int:
+    """Create the node with ``factory`` and spin it until shutdown; return the exit status."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    rclpy.init(args=args)
+    node = None
+    status = 0
+    try:
+        node = factory()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except RunFinished as done:
+        status = done.status
+    except (StartupError, ValueError) as exc:
+        if node is not None:
+            raise
+        print(f'[startup error] {exc}', file=sys.stderr, flush=True)
+        status = 2
+    finally:
+        if node is not None:
+            close = getattr(node, 'close', None)
+            if callable(close):
+                close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status

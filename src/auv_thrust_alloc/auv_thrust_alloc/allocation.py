@@ -1,0 +1,340 @@
+"""Thrust allocation of the five-thruster AUV (MODEL_SPEC section 4, paper eq. 7).
+
+Thrusters, in the fixed order of :data:`THRUSTER_NAMES`, ``T = [T_x, T_y1, T_y2, T_z1, T_z2]``
+[N]:
+
+* ``T_x``  surge thruster on the centre line, force along +x_b;
+* ``T_y1`` / ``T_y2`` sway thrusters at ``x = +l_y`` / ``x = -l_y``, force along +y_b;
+* ``T_z1`` / ``T_z2`` heave thrusters at ``x = +l_z`` / ``x = -l_z``, force along +z_b (down).
+
+The generalised force is ``tau = B_T T`` with ``tau = [X, Y, Z, M, N]`` [N, N, N, N m, N m]
+(spec 4.1). ``B_T`` is invertible for ``l_y, l_z > 0`` (``det B_T = -4 l_y l_z``, spec 4.2).
+
+Each thruster saturates at ``[t_min, t_max]`` (paper: [-90, 135] N). Three ways to map a
+requested ``tau`` onto the box (spec 4.4 step 2):
+
+* ``'clip'``     elementwise clip of ``B_T^-1 tau``;
+* ``'scale'``    largest ``s in [0, 1]`` with ``s B_T^-1 tau`` inside the box, so the achieved
+  wrench ``s tau`` is parallel to the request;
+* ``'priority'`` per thruster pair the moment is kept exact (when feasible) and the force is
+  sacrificed first; the surge thrust is clipped.
+
+A failed thruster (``enabled[i] = False``) is held at zero by giving it the limits [0, 0];
+the allocation is then degraded (the reachable wrenches span only 4 dimensions) and the result
+says so.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    'THRUSTER_NAMES', 'MODES', 'ThrusterConfig', 'AllocationResult', 'ThrustAllocator',
+    'allocation_matrix', 'allocation_inverse',
+]
+
+#: Thruster order of every thrust vector ``T`` (spec 4.1).
+THRUSTER_NAMES = ('surge', 'sway_fwd', 'sway_aft', 'heave_fwd', 'heave_aft')
+
+#: Saturation modes accepted by :class:`ThrusterConfig`.
+MODES = ('clip', 'scale', 'priority')
+
+_N = len(THRUSTER_NAMES)
+
+#: Slack when deciding whether a thrust is at or beyond a limit [N].
+_LIMIT_TOL = 1e-9
+
+
+def _check_arm(name: str, value: float) -> float:
+    """Return ``value`` [m] as float, or raise ValueError if it would make ``B_T`` singular."""
+    value = float(value)
+    if not (np.isfinite(value) and value > 0.0):
+        raise ValueError(
+            f'{name} must be a finite moment arm > 0 [m], got {value!r}; '
+            f'{name} <= 0 gives a singular allocation matrix (det B_T = -4 l_y l_z)')
+    return value
+
+
+def _per_thruster(name: str, value: ArrayLike) -> NDArray[np.float64]:
+    """``value`` as a finite float array of shape (5,), else ValueError naming ``name``."""
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (_N,):
+        raise ValueError(
+            f'{name} must have shape ({_N},), one entry per thruster {THRUSTER_NAMES}, '
+            f'got shape {arr.shape}')
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f'{name} must be finite, got {arr.tolist()}')
+    return arr
+
+
+def allocation_matrix(l_y: float = 0.8, l_z: float = 0.8) -> NDArray[np.float64]:
+    """Thrust configuration matrix ``B_T`` of spec 4.1 (paper eq. 7, signs restored).
+
+    Parameters
+    ----------
+    l_y, l_z : float
+        Longitudinal arms of the sway and heave thruster pairs [m], both > 0.
+
+    Returns
+    -------
+    ndarray, shape (5, 5)
+        ``tau = B_T @ T``; rows ``[X, Y, Z, M, N]`` [N, N, N, N m, N m], columns in the order
+        of :data:`THRUSTER_NAMES` [N].
+
+    Raises
+    ------
+    ValueError
+        If an arm is not finite and > 0 (singular allocation matrix).
+    """
+    l_y, l_z = _check_arm('l_y', l_y), _check_arm('l_z', l_z)
+    return np.array([
+        [1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0, 1.0],
+        [0.0, 0.0, 0.0, -l_z, l_z],
+        [0.0, l_y, -l_y, 0.0, 0.0],
+    ])
+
+
+def allocation_inverse(l_y: float = 0.8, l_z: float = 0.8) -> NDArray[np.float64]:
+    """Closed-form inverse ``B_T^-1`` of spec 4.2 (no numerical inversion).
+
+    Parameters
+    ----------
+    l_y, l_z : float
+        Longitudinal arms of the sway and heave thruster pairs [m], both > 0.
+
+    Returns
+    -------
+    ndarray, shape (5, 5)
+        ``T = B_T^-1 @ tau``: ``T_x = X``, ``T_y1,2 = Y/2 +- N/(2 l_y)``,
+        ``T_z1,2 = Z/2 -+ M/(2 l_z)``.
+
+    Raises
+    ------
+    ValueError
+        If an arm is not finite and > 0 (singular allocation matrix).
+    """
+    l_y, l_z = _check_arm('l_y', l_y), _check_arm('l_z', l_z)
+    ky, kz = 0.5 / l_y, 0.5 / l_z
+    return np.array([
+        [1.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.5, 0.0, 0.0, ky],
+        [0.0, 0.5, 0.0, 0.0, -ky],
+        [0.0, 0.0, 0.5, -kz, 0.0],
+        [0.0, 0.0, 0.5, kz, 0.0],
+    ])
+
+
+@dataclass(frozen=True)
+class ThrusterConfig:
+    """Thruster geometry, limits and saturation mode (spec 2.7, 4.3, 4.4).
+
+    Sequences are stored as tuples, in the order of :data:`THRUSTER_NAMES`.
+
+    Attributes
+    ----------
+    l_y : float
+        Arm of the sway pair, thrusters at ``x = +-l_y`` [m], > 0.
+    l_z : float
+        Arm of the heave pair, thrusters at ``x = +-l_z`` [m], > 0.
+    t_min, t_max : tuple of float, length 5
+        Thrust limits [N], ``t_min[i] < 0 < t_max[i]``.
+    mode : str
+        ``'clip'``, ``'scale'`` or ``'priority'`` (see the module docstring).
+    enabled : tuple of bool, length 5
+        ``False`` marks a failed thruster: its thrust is held at 0 (limits [0, 0]).
+    """
+
+    l_y: float = 0.8
+    l_z: float = 0.8
+    t_min: tuple[float, ...] = (-90.0,) * _N
+    t_max: tuple[float, ...] = (135.0,) * _N
+    mode: str = 'priority'
+    enabled: tuple[bool, ...] = (True,) * _N
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, 'l_y', _check_arm('l_y', self.l_y))
+        object.__setattr__(self, 'l_z', _check_arm('l_z', self.l_z))
+        t_min = _per_thruster('t_min', self.t_min)
+        t_max = _per_thruster('t_max', self.t_max)
+        for i, name in enumerate(THRUSTER_NAMES):
+            if not t_min[i] < 0.0 < t_max[i]:
+                raise ValueError(
+                    f'thruster {i} ({name!r}) needs t_min[{i}] < 0 < t_max[{i}] [N], '
+                    f'got t_min[{i}] = {t_min[i]}, t_max[{i}] = {t_max[i]}')
+        object.__setattr__(self, 't_min', tuple(t_min.tolist()))
+        object.__setattr__(self, 't_max', tuple(t_max.tolist()))
+        if self.mode not in MODES:
+            raise ValueError(f'mode must be one of {MODES}, got {self.mode!r}')
+        enabled = tuple(self.enabled)
+        if len(enabled) != _N or not all(isinstance(e, bool | np.bool_) for e in enabled):
+            raise ValueError(
+                f'enabled must be {_N} booleans, one per thruster {THRUSTER_NAMES}, '
+                f'got {self.enabled!r}')
+        object.__setattr__(self, 'enabled', tuple(bool(e) for e in enabled))
+
+
+@dataclass(frozen=True, eq=False)
+class AllocationResult:
+    """Outcome of :meth:`ThrustAllocator.allocate`.
+
+    Attributes
+    ----------
+    thrust : ndarray, shape (5,)
+        Saturated thrust set-points ``T`` [N], order of :data:`THRUSTER_NAMES`.
+    tau_requested : ndarray, shape (5,)
+        Requested wrench ``tau_c`` [N, N, N, N m, N m].
+    tau_achieved : ndarray, shape (5,)
+        ``B_T @ thrust``, the wrench actually applied ``tau_a`` [N, N, N, N m, N m].
+    shortfall : ndarray, shape (5,)
+        ``tau_requested - tau_achieved`` [N, N, N, N m, N m] (anti-windup input, spec 4.4).
+    saturated : ndarray of bool, shape (5,)
+        Thrusters sitting at a limit because ``B_T^-1 tau_requested`` was outside it.
+    scale : float
+        Direction-preserving factor ``s`` of ``'scale'`` mode [-], 1.0 in the other modes.
+    degraded : bool
+        True when at least one thruster is disabled (reachable wrenches span 4 dimensions).
+    """
+
+    thrust: NDArray[np.float64]
+    tau_requested: NDArray[np.float64]
+    tau_achieved: NDArray[np.float64]
+    shortfall: NDArray[np.float64]
+    saturated: NDArray[np.bool_]
+    scale: float
+    degraded: bool
+
+
+def _pair(force: float, d: float, lo: NDArray[np.float64],
+          hi: NDArray[np.float64]) -> tuple[float, float]:
+    """Moment-priority saturation of one thruster pair ``T_1 = c + d``, ``T_2 = c - d``.
+
+    ``d`` (the differential thrust that makes the moment [N]) is clipped to the range in
+    which some ``c`` keeps both thrusts inside ``[lo, hi]``; then the common part ``c`` [N]
+    (``force = 2 c``) is clipped to what is left. With equal limits ``[t_min, t_max]`` this is
+    spec 4.4: ``|d| <= (t_max - t_min)/2``, ``c in [t_min + |d|, t_max - |d|]``.
+    """
+    d = float(np.clip(d, 0.5 * (lo[0] - hi[1]), 0.5 * (hi[0] - lo[1])))
+    c_lo = max(lo[0] - d, lo[1] + d)
+    c_hi = min(hi[0] - d, hi[1] + d)
+    c = min(max(0.5 * force, c_lo), c_hi)
+    return c + d, c - d
+
+
+class ThrustAllocator:
+    """Map a requested wrench onto the five saturating thrusters (spec 4.4 step 2).
+
+    Parameters
+    ----------
+    config : ThrusterConfig, optional
+        Geometry, limits, mode and enabled mask; the defaults of spec 2.7 / 4.3 if omitted.
+
+    Notes
+    -----
+    Stateless: ``allocate`` depends only on its argument and the config. To change the
+    config, build a new allocator.
+    """
+
+    def __init__(self, config: ThrusterConfig | None = None) -> None:
+        self._config = ThrusterConfig() if config is None else config
+        cfg = self._config
+        self._B = allocation_matrix(cfg.l_y, cfg.l_z)
+        self._B_inv = allocation_inverse(cfg.l_y, cfg.l_z)
+        self._enabled = np.array(cfg.enabled, dtype=bool)
+        self._lower = np.where(self._enabled, cfg.t_min, 0.0)
+        self._upper = np.where(self._enabled, cfg.t_max, 0.0)
+
+    @property
+    def config(self) -> ThrusterConfig:
+        """The configuration in use."""
+        return self._config
+
+    @property
+    def matrix(self) -> NDArray[np.float64]:
+        """``B_T``, shape (5, 5) (a copy)."""
+        return self._B.copy()
+
+    @property
+    def lower(self) -> NDArray[np.float64]:
+        """Effective lower thrust limits [N], shape (5,); 0 for disabled thrusters."""
+        return self._lower.copy()
+
+    @property
+    def upper(self) -> NDArray[np.float64]:
+        """Effective upper thrust limits [N], shape (5,); 0 for disabled thrusters."""
+        return self._upper.copy()
+
+    def allocate(self, tau: ArrayLike) -> AllocationResult:
+        """Allocate and saturate a requested wrench.
+
+        Parameters
+        ----------
+        tau : array_like, shape (5,)
+            Requested wrench ``[X, Y, Z, M, N]`` [N, N, N, N m, N m], finite.
+
+        Returns
+        -------
+        AllocationResult
+            Thrusts [N] within the effective limits and the wrench they produce.
+
+        Raises
+        ------
+        ValueError
+            If ``tau`` does not have shape (5,) or has non-finite entries.
+        """
+        tau = np.array(tau, dtype=float)
+        if tau.shape != (_N,):
+            raise ValueError(f'tau must have shape ({_N},) [N, N, N, N m, N m], '
+                             f'got shape {tau.shape}')
+        if not np.all(np.isfinite(tau)):
+            raise ValueError(f'tau must be finite, got {tau.tolist()}')
+        lo, hi = self._lower, self._upper
+        raw = self._B_inv @ tau
+        scale = 1.0
+        mode = self._config.mode
+        if mode == 'clip':
+            thrust = np.clip(raw, lo, hi)
+        elif mode == 'scale':
+            thrust, scale = self._scale(raw)
+        else:
+            thrust = self._priority(tau)
+        # Guard against rounding by an ulp at the limits (a no-op otherwise).
+        thrust = np.clip(thrust, lo, hi)
+        achieved = self._B @ thrust
+        outside = (raw < lo - _LIMIT_TOL) | (raw > hi + _LIMIT_TOL)
+        at_limit = (thrust <= lo + _LIMIT_TOL) | (thrust >= hi - _LIMIT_TOL)
+        return AllocationResult(
+            thrust=thrust, tau_requested=tau, tau_achieved=achieved,
+            shortfall=tau - achieved, saturated=outside & at_limit, scale=scale,
+            degraded=not bool(np.all(self._enabled)))
+
+    def _scale(self, raw: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]:
+        """Largest ``s in [0, 1]`` with ``s * raw`` inside the limits, and ``s * raw``.
+
+        The share of a disabled thruster is dropped first (it cannot be delivered), so the
+        other thrusters still act; the achieved wrench is then parallel to the request only
+        if that share was zero.
+        """
+        raw = np.where(self._enabled, raw, 0.0)
+        lo, hi = self._lower, self._upper
+        ratio = np.ones(_N)
+        over, under = raw > hi, raw < lo
+        ratio[over] = hi[over] / raw[over]
+        ratio[under] = lo[under] / raw[under]
+        scale = float(ratio.min())
+        return scale * raw, scale
+
+    def _priority(self, tau: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Moment-priority allocation of spec 4.4 with each pair's own limits."""
+        cfg, lo, hi = self._config, self._lower, self._upper
+        thrust = np.empty(_N)
+        thrust[0] = np.clip(tau[0], lo[0], hi[0])
+        # Sway pair: Y = T_y1 + T_y2 = 2c, N = l_y (T_y1 - T_y2) = 2 l_y d.
+        thrust[1:3] = _pair(tau[1], tau[4] / (2.0 * cfg.l_y), lo[1:3], hi[1:3])
+        # Heave pair: Z = T_z1 + T_z2 = 2c, M = l_z (T_z2 - T_z1) = -2 l_z d.
+        thrust[3:5] = _pair(tau[2], -tau[3] / (2.0 * cfg.l_z), lo[3:5], hi[3:5])
+        return thrust

@@ -1,0 +1,320 @@
+"""Pieces shared by the velocity controllers (MODEL_SPEC sections 4.4, 5.9, 7.2, 7.5).
+
+* :class:`TauLimits`: the generalised-force box of step 1 of the allocation procedure (4.4),
+  with the moment bounds of section 2.9 (+-100 N m default, +-20 N m paper-literal preset).
+* :class:`VelocityControlResult`: what every velocity controller's ``step`` returns.
+* :class:`CommandPrefilter`: the first-order prefilter of the held guidance command (5.9).
+* Validation helpers (shape (5,), finite) raising :class:`ValueError` naming the argument,
+  the sign-preserving power ``sig(x)^a`` of section 0, and the conditional anti-windup freeze
+  of section 7.5.
+
+DOF order everywhere: ``(surge, sway, heave, pitch, yaw) = (u, v, w, q, r)``; forces [N],
+moments [N m], velocities [m/s, rad/s]. Nothing here reads a clock or imports ROS.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    'N_DOF', 'TauLimits', 'VelocityControlResult', 'CommandPrefilter', 'as_vector',
+    'as_dt', 'step_inputs', 'config_vector', 'config_scalar', 'sig', 'windup_freeze', 'FREEZE_TOL',
+]
+
+#: Number of controlled degrees of freedom (u, v, w, q, r).
+N_DOF = 5
+
+#: Threshold on ``|tau_a - tau_c|`` above which a DOF counts as saturated (spec 7.5) [N, N m].
+FREEZE_TOL = 1e-6
+
+
+# -- validation helpers ------------------------------------------------------------------------
+def as_vector(name: str, value: ArrayLike, n: int = N_DOF) -> NDArray[np.float64]:
+    """Return ``value`` as a finite float array of shape ``(n,)`` (a copy).
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in the error message.
+    value : array_like
+        Candidate vector.
+    n : int
+        Expected length.
+
+    Raises
+    ------
+    ValueError
+        Not convertible to float, wrong shape, or a NaN / infinite entry.
+    """
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f'{name}: expected {n} numbers, got {value!r}') from exc
+    if arr.shape != (n,):
+        raise ValueError(f'{name}: expected shape ({n},), got shape {arr.shape}')
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f'{name}: entries must be finite, got {arr.tolist()}')
+    return arr
+
+
+def as_dt(dt: Any) -> float:
+    """Validate a time step: a finite number > 0 [s]; raises ``ValueError`` naming ``dt``."""
+    try:
+        out = float(dt)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f'dt: expected a number of seconds, got {dt!r}') from exc
+    if not (math.isfinite(out) and out > 0.0):
+        raise ValueError(f'dt: must be a finite step > 0 s, got {out}')
+    return out
+
+
+def config_vector(name: str, value: Any, n: int = N_DOF, *, lower: float | None = 0.0,
+                  strict: bool = True) -> tuple[float, ...]:
+    """Validate a per-DOF configuration vector and return it as a tuple (hashable, frozen).
+
+    Parameters
+    ----------
+    name : str
+        Field name used in the error message.
+    value : array_like, shape (n,)
+        Candidate.
+    n : int
+        Expected length.
+    lower : float or None
+        Lower bound (``None``: no bound).
+    strict : bool
+        ``True``: entries must be ``> lower``; ``False``: ``>= lower``.
+
+    Raises
+    ------
+    ValueError
+        Wrong shape, non-finite entry, or an entry outside the range.
+    """
+    arr = as_vector(name, value, n)
+    if lower is not None:
+        bad = arr <= lower if strict else arr < lower
+        if np.any(bad):
+            rel = '>' if strict else '>='
+            raise ValueError(f'{name}: every entry must be {rel} {lower:g}, got {arr.tolist()}')
+    return tuple(float(x) for x in arr)
+
+
+def config_scalar(name: str, value: Any, *, lower: float | None = 0.0,
+                  strict: bool = True) -> float:
+    """Validate a scalar configuration value (finite, ``> lower`` or ``>= lower``)."""
+    try:
+        out = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f'{name}: expected a number, got {value!r}') from exc
+    if not math.isfinite(out):
+        raise ValueError(f'{name}: must be finite, got {out}')
+    if lower is not None and (out <= lower if strict else out < lower):
+        rel = '>' if strict else '>='
+        raise ValueError(f'{name}: must be {rel} {lower:g}, got {out}')
+    return out
+
+
+def step_inputs(dt: Any, eta: ArrayLike, nu: ArrayLike, v_d: ArrayLike, v_d_dot: ArrayLike,
+                tau_applied: ArrayLike | None = None) -> tuple[Any, ...]:
+    """Validate the arguments of a velocity controller's ``step`` (see there for meaning).
+
+    Returns ``(dt, eta, nu, v_d, v_d_dot, tau_applied)`` as a float and (5,) arrays
+    (``tau_applied`` stays ``None`` when not given). Raises ``ValueError`` naming the first
+    offending argument.
+    """
+    return (as_dt(dt), as_vector('eta', eta), as_vector('nu', nu), as_vector('v_d', v_d),
+            as_vector('v_d_dot', v_d_dot),
+            None if tau_applied is None else as_vector('tau_applied', tau_applied))
+
+
+# -- small maths ---------------------------------------------------------------------------------
+def sig(x: NDArray[np.float64], a: float) -> NDArray[np.float64]:
+    """Sign-preserving power ``sig(x)^a = |x|^a sign(x)`` (spec section 0), elementwise.
+
+    Real for every real ``x`` and ``a > 0``; ``sig(0)^a = 0``.
+    """
+    return np.abs(x) ** a * np.sign(x)
+
+
+def windup_freeze(excess: NDArray[np.float64], e: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Per-DOF freeze mask of the conditional anti-windup (spec 7.5).
+
+    DOF j is frozen while its applied force differs from the commanded one
+    (``|tau_c,j - tau_a,j| > 1e-6``) **and** integrating ``e_j`` would push the command
+    further beyond what is applied. In the sliding-mode laws ``tau_c`` decreases when ``eps``
+    grows (``eps_dot = e``), and the compensator output moves with ``-rho s``, which has the
+    sign of ``-e`` in the reaching phase; so the excess ``tau_c - tau_a`` grows when
+    ``(tau_c - tau_a) * e < 0``. The same mask freezes ``eps`` and the RBF column (7.5).
+
+    Parameters
+    ----------
+    excess : ndarray, shape (5,)
+        ``tau_c - tau_a``: commanded minus applied generalised force [N, N m].
+    e : ndarray, shape (5,)
+        Velocity error ``nu - v_d`` [m/s, rad/s].
+
+    Returns
+    -------
+    ndarray of bool, shape (5,)
+    """
+    return (np.abs(excess) > FREEZE_TOL) & (excess * e < 0.0)
+
+
+# -- force box -----------------------------------------------------------------------------------
+_TAU_MAX = (135.0, 270.0, 270.0, 100.0, 100.0)
+_TAU_MIN = (-90.0, -180.0, -180.0, -100.0, -100.0)
+
+
+@dataclass(frozen=True)
+class TauLimits:
+    """Box on the generalised force (spec 4.4 step 1, Table 2 with the 2.9 resolution).
+
+    Attributes
+    ----------
+    tau_max : tuple of 5 float
+        Upper bounds ``(X, Y, Z, M, N)`` [N, N, N, N m, N m]; default
+        ``(135, 270, 270, 100, 100)``: thruster-pair limits for the forces and the widened
+        +-100 N m moments of spec 2.9 option 1.
+    tau_min : tuple of 5 float
+        Lower bounds [N, N, N, N m, N m]; default ``(-90, -180, -180, -100, -100)``.
+    """
+
+    tau_max: tuple[float, ...] = _TAU_MAX
+    tau_min: tuple[float, ...] = _TAU_MIN
+
+    def __post_init__(self) -> None:
+        hi = config_vector('tau_max', self.tau_max, lower=None)
+        lo = config_vector('tau_min', self.tau_min, lower=None)
+        if not all(a < b for a, b in zip(lo, hi, strict=True)):
+            raise ValueError(
+                f'tau_min: every entry must be < tau_max, got tau_min={list(lo)}, '
+                f'tau_max={list(hi)}')
+        object.__setattr__(self, 'tau_max', hi)
+        object.__setattr__(self, 'tau_min', lo)
+
+    @classmethod
+    def paper_literal(cls) -> TauLimits:
+        """Table 2 as printed: moments +-20 N m (feasible only without Munk moments, 2.9)."""
+        return cls(tau_max=(135.0, 270.0, 270.0, 20.0, 20.0),
+                   tau_min=(-90.0, -180.0, -180.0, -20.0, -20.0))
+
+    @property
+    def upper(self) -> NDArray[np.float64]:
+        """``tau_max`` as an array, shape (5,) [N, N m]."""
+        return np.array(self.tau_max)
+
+    @property
+    def lower(self) -> NDArray[np.float64]:
+        """``tau_min`` as an array, shape (5,) [N, N m]."""
+        return np.array(self.tau_min)
+
+    def clip(self, tau: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """Clip ``tau`` (5,) to the box; return the clipped force and the saturated mask."""
+        hi, lo = self.upper, self.lower
+        return np.minimum(np.maximum(tau, lo), hi), (tau > hi) | (tau < lo)
+
+
+# -- result --------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class VelocityControlResult:
+    """Output and internals of one velocity-controller step (what a node publishes).
+
+    All vectors have shape (5,) in the order (u, v, w, q, r). State-like fields (``eps``,
+    ``disturbance_estimate``, ``rbf_weight_norm``) are the values *used* to compute ``tau``
+    at this step, i.e. before the step's own update.
+
+    Attributes
+    ----------
+    tau : ndarray
+        Commanded generalised force after the box [N, N m].
+    tau_unsaturated : ndarray
+        Control law output before the box [N, N m].
+    e : ndarray
+        Velocity error ``nu - v_d`` [m/s, rad/s].
+    s : ndarray
+        Sliding variable (units of ``eps``, [m, rad] for the NTSMC; [m/s, rad/s] for the
+        linear SMC); zeros for the PD.
+    eps : ndarray
+        Integral of the velocity error [m, rad]; zeros for the PD.
+    disturbance_estimate : ndarray
+        Compensator output ``Theta_hat`` [N, N m]: the force the controller **adds** to
+        cancel the lumped uncertainty; for an external wrench ``tau_d`` acting on the plant
+        the ideal value is ``-tau_d``. Zeros without RBF.
+    rbf_weight_norm : float
+        Frobenius norm of the RBF weight matrix [m/s^2]; 0 without RBF.
+    saturated : ndarray of bool
+        DOFs where ``tau_unsaturated`` left the box.
+    """
+
+    tau: NDArray[np.float64]
+    tau_unsaturated: NDArray[np.float64]
+    e: NDArray[np.float64]
+    s: NDArray[np.float64]
+    eps: NDArray[np.float64]
+    disturbance_estimate: NDArray[np.float64]
+    rbf_weight_norm: float
+    saturated: NDArray[np.bool_]
+
+
+# -- prefilter -----------------------------------------------------------------------------------
+class CommandPrefilter:
+    """First-order prefilter of the zero-order-held velocity command (spec 5.9).
+
+    ``T_f v_df_dot = v_d - v_df``, discretised exactly for a command held over each step::
+
+        v_df(t + dt) = v_d + (v_df(t) - v_d) exp(-dt / T_f)
+
+    :meth:`step` returns the filter output at the current instant and its derivative for the
+    command now applied, ``v_df_dot = (v_d - v_df) / T_f``, then advances the state by ``dt``
+    (output first, update after: the same order as the controllers, spec 11). From
+    ``reset(0)`` a unit step held from t = 0 gives ``v_df(n dt) = 1 - exp(-n dt / T_f)``
+    exactly. ``T_f = 0`` passes the command through with zero derivative (raw ZOH).
+
+    Parameters
+    ----------
+    T_f : float
+        Time constant [s] (>= 0; default 0.25 s = Ts / 4).
+    """
+
+    def __init__(self, T_f: float = 0.25) -> None:
+        self.T_f = config_scalar('T_f', T_f, lower=0.0, strict=False)
+        self._v = np.zeros(N_DOF)
+
+    def reset(self, v0: ArrayLike = (0.0,) * N_DOF) -> None:
+        """Set the filter state to ``v0`` (5,) [m/s, rad/s] (e.g. the measured velocity)."""
+        self._v = as_vector('v0', v0)
+
+    @property
+    def state(self) -> NDArray[np.float64]:
+        """Current filter output ``v_df``, shape (5,) (a copy)."""
+        return self._v.copy()
+
+    def step(self, dt: float, v_d: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Filter the held command over one step.
+
+        Parameters
+        ----------
+        dt : float
+            Time to the next call [s], > 0.
+        v_d : array_like, shape (5,)
+            Held command [m/s, rad/s].
+
+        Returns
+        -------
+        v_df, v_df_dot : ndarray, shape (5,)
+            Filtered command [m/s, rad/s] and its derivative [m/s^2, rad/s^2] at this instant.
+        """
+        dt = as_dt(dt)
+        v_d = as_vector('v_d', v_d)
+        if self.T_f == 0.0:
+            self._v = v_d.copy()
+            return v_d, np.zeros(N_DOF)
+        v_df = self._v.copy()
+        v_df_dot = (v_d - v_df) / self.T_f
+        self._v = v_d + (v_df - v_d) * math.exp(-dt / self.T_f)
+        return v_df, v_df_dot

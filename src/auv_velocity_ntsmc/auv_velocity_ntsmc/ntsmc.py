@@ -1,0 +1,230 @@
+"""Non-singular terminal sliding-mode velocity control with RBF compensation (MODEL_SPEC 7.2).
+
+The velocity loop is treated as a second-order system in the integral of the velocity error
+(after Feng, Yu & Man 2002), all operations elementwise over ``j = u, v, w, q, r``::
+
+    e     = nu - v_d,        eps = integral e dt     (eps(0) = 0, clamped, 7.5)      (7.2a)
+    s     = eps + delta^-1 .* sig(e)^(alpha/beta)                                    (7.2b)
+    tau_c = M_hat .* [ v_d_dot - (beta/alpha) delta .* sig(e)^(2 - alpha/beta)
+                       - K .* s - kappa .* tanh(s ./ gamma) ]
+            + C_hat(nu) nu + D_hat(nu) nu + g_hat(eta) + Theta_hat                   (7.2c)
+    rho   = (alpha/beta) delta^-1 .* |e|^(alpha/beta - 1)                            (7.2d)
+    s_dot = -rho .* [ K .* s + kappa .* tanh(s ./ gamma) + M_hat^-1 Theta_tilde ]     (7.2e)
+
+with ``alpha, beta`` odd and ``1 < alpha/beta < 2``: every power is positive (non-singular)
+and the law is continuous. On ``s = 0``: ``eps_dot = -sig(delta eps)^(beta/alpha)``, so
+``eps`` and then ``e`` reach 0 in the finite time
+``t_f = alpha/(alpha - beta) delta^(-beta/alpha) |eps(t_r)|^(1 - beta/alpha)``.
+
+The nominal terms ``C_hat, D_hat`` are evaluated at the measured ground velocity (7.5); the
+difference to the water-relative velocity of the truth is part of ``Theta``. ``Theta_hat``
+comes from :class:`~auv_velocity_ntsmc.rbf.RbfCompensator` (7.3) when configured.
+
+Discrete time (``step`` with ``dt``): the output at ``t_n`` uses the state at ``t_n``; ``eps``
+and the weights are then advanced by explicit Euler (spec 11, steps 4 and 6). Because
+``sig(e)^(2 - alpha/beta)`` has unbounded slope at ``e = 0``, a sampled loop keeps a small
+period-2 oscillation of ``e`` of order ``((beta/alpha) delta dt / 2)^(3/2)`` for 5/3
+(about 5e-4 m/s in surge and 2e-4 rad/s in yaw at dt = 0.01 s): finite-time convergence holds
+down to that floor.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from auv_dynamics.model import VehicleModel
+from auv_velocity_ntsmc.common import (
+    N_DOF,
+    TauLimits,
+    VelocityControlResult,
+    config_scalar,
+    config_vector,
+    sig,
+    step_inputs,
+    windup_freeze,
+)
+from auv_velocity_ntsmc.rbf import RbfCompensator, RbfConfig
+
+__all__ = ['NtsmcConfig', 'NtsmcController']
+
+
+@dataclass(frozen=True)
+class NtsmcConfig:
+    """Gains of the NTSMC (spec 7.2, defaults of 7.4) and its anti-windup (7.5).
+
+    Attributes
+    ----------
+    alpha, beta : int
+        Odd positive integers with ``1 < alpha/beta < 2`` (default 5/3).
+    delta : tuple of 5 float
+        Surface weights ``delta_j > 0`` [1/s^(alpha/beta - 1) in SI, see 7.2].
+    K : tuple of 5 float
+        Linear reaching gain [1/s^2 per m of s] (> 0; 7.4: 1).
+    kappa : tuple of 5 float
+        Robust (boundary-layer) gain [m/s^2, rad/s^2] (>= 0).
+    gamma : float
+        Boundary-layer width of ``tanh(s/gamma)`` [m, rad] (> 0).
+    eps_max : tuple of 5 float
+        Clamp of the error integral [m, m, m, rad, rad] (>= 0; 0 disables the integral, so
+        ``s = delta^-1 sig(e)^(alpha/beta)``, used to isolate the compensator in tests).
+    limits : TauLimits
+        Output box (spec 4.4 step 1).
+    """
+
+    alpha: int = 5
+    beta: int = 3
+    delta: tuple[float, ...] = (2.0, 2.0, 2.0, 1.0, 1.0)
+    K: tuple[float, ...] = (1.0,) * N_DOF
+    kappa: tuple[float, ...] = (0.05, 0.05, 0.05, 0.02, 0.02)
+    gamma: float = 0.02
+    eps_max: tuple[float, ...] = (1.0, 1.0, 1.0, 0.3, 0.3)
+    limits: TauLimits = field(default_factory=TauLimits)
+
+    def __post_init__(self) -> None:
+        for name in ('alpha', 'beta'):
+            val = getattr(self, name)
+            if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or val < 1:
+                raise ValueError(f'{name}: must be a positive odd integer, got {val!r}')
+            if val % 2 == 0:
+                raise ValueError(f'{name}: must be odd (sig(e)^(alpha/beta) real), got {val}')
+            object.__setattr__(self, name, int(val))
+        ratio = self.alpha / self.beta
+        if not 1.0 < ratio < 2.0:
+            raise ValueError(
+                f'alpha/beta: must lie in (1, 2) for a non-singular terminal surface, got '
+                f'{self.alpha}/{self.beta} = {ratio:.4g}')
+        object.__setattr__(self, 'delta', config_vector('delta', self.delta))
+        object.__setattr__(self, 'K', config_vector('K', self.K))
+        object.__setattr__(self, 'kappa', config_vector('kappa', self.kappa, strict=False))
+        object.__setattr__(self, 'gamma', config_scalar('gamma', self.gamma))
+        object.__setattr__(self, 'eps_max',
+                           config_vector('eps_max', self.eps_max, strict=False))
+        if not isinstance(self.limits, TauLimits):
+            raise ValueError(f'limits: expected TauLimits, got {type(self.limits).__name__}')
+
+    @property
+    def ratio(self) -> float:
+        """``alpha / beta`` in (1, 2)."""
+        return self.alpha / self.beta
+
+
+class NtsmcController:
+    """NTSMC velocity controller of spec 7.2 with optional RBF compensator (7.3).
+
+    Parameters
+    ----------
+    config : NtsmcConfig
+    nominal : VehicleModel
+        The controller's own (nominal) model: ``M_hat``, ``n_hat = C nu + D nu + g``.
+    rbf : RbfConfig or None
+        Compensator configuration; ``None`` or ``enabled=False``: ``Theta_hat = 0``.
+    """
+
+    def __init__(self, config: NtsmcConfig, nominal: VehicleModel,
+                 rbf: RbfConfig | None = None) -> None:
+        if not isinstance(config, NtsmcConfig):
+            raise ValueError(f'config: expected NtsmcConfig, got {type(config).__name__}')
+        if not isinstance(nominal, VehicleModel):
+            raise ValueError(f'nominal: expected VehicleModel, got {type(nominal).__name__}')
+        if rbf is not None and not isinstance(rbf, RbfConfig):
+            raise ValueError(f'rbf: expected RbfConfig or None, got {type(rbf).__name__}')
+        self.config = config
+        self.nominal = nominal
+        self._m = nominal.m_diag
+        self._p = config.ratio                      # alpha / beta
+        self._delta = np.array(config.delta)
+        self._k = np.array(config.K)
+        self._kappa = np.array(config.kappa)
+        self._eps_max = np.array(config.eps_max)
+        self._rbf = (RbfCompensator(rbf, self._m)
+                     if rbf is not None and rbf.enabled else None)
+        self.reset()
+
+    # -- state ---------------------------------------------------------------------------------
+    def reset(self) -> None:
+        """``eps = 0`` and RBF weights ``= 0`` (spec 7.2, 7.3)."""
+        self._eps = np.zeros(N_DOF)
+        self._tau_prev: NDArray[np.float64] | None = None
+        if self._rbf is not None:
+            self._rbf.reset()
+
+    @property
+    def eps(self) -> NDArray[np.float64]:
+        """Integral of the velocity error, shape (5,) [m, rad] (a copy)."""
+        return self._eps.copy()
+
+    @property
+    def rbf(self) -> RbfCompensator | None:
+        """The compensator (weights, features), or ``None``."""
+        return self._rbf
+
+    # -- surface -------------------------------------------------------------------------------
+    def sliding_variable(self, e: NDArray[np.float64],
+                         eps: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``s = eps + delta^-1 .* sig(e)^(alpha/beta)`` (7.2b), shape (5,) [m, rad]."""
+        return eps + sig(e, self._p) / self._delta
+
+    def rho(self, e: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``rho = (alpha/beta) delta^-1 .* |e|^(alpha/beta - 1) >= 0`` (7.2d), shape (5,)."""
+        return self._p / self._delta * np.abs(e) ** (self._p - 1.0)
+
+    # -- runtime -------------------------------------------------------------------------------
+    def step(self, dt: float, eta: ArrayLike, nu: ArrayLike, v_d: ArrayLike,
+             v_d_dot: ArrayLike, tau_applied: ArrayLike | None = None
+             ) -> VelocityControlResult:
+        """Compute the generalised force for this step, then advance ``eps`` and the weights.
+
+        Parameters
+        ----------
+        dt : float
+            Time to the next call [s] (the inner-loop step h, spec 11), > 0.
+        eta : array_like, shape (5,)
+            Measured pose ``[x, y, z, theta, psi]`` [m, rad] (for ``g_hat``).
+        nu : array_like, shape (5,)
+            Measured ground velocity ``[u, v, w, q, r]`` [m/s, rad/s].
+        v_d : array_like, shape (5,)
+            Desired velocity (prefiltered command, 5.9) [m/s, rad/s].
+        v_d_dot : array_like, shape (5,)
+            Its derivative [m/s^2, rad/s^2].
+        tau_applied : array_like, shape (5,), optional
+            Force the allocator achieved for the previous step's ``tau`` [N, N m]. When
+            given, DOF j also counts as saturated when it differs from that ``tau`` by more
+            than 1e-6 (thruster saturation, spec 4.4 step 4; one step late, since the
+            allocator runs after this call). Default ``None``: the box saturation alone.
+
+        Returns
+        -------
+        VelocityControlResult
+        """
+        dt, eta, nu, v_d, v_d_dot, tau_applied = step_inputs(
+            dt, eta, nu, v_d, v_d_dot, tau_applied)
+        cfg = self.config
+        eps = self._eps
+        e = nu - v_d                                                      # (7.2a)
+        s = self.sliding_variable(e, eps)                                 # (7.2b)
+        accel = (v_d_dot - (1.0 / self._p) * self._delta * sig(e, 2.0 - self._p)
+                 - self._k * s - self._kappa * np.tanh(s / cfg.gamma))
+        tau_c = self._m * accel + self.nominal.n(eta, nu)                 # (7.2c)
+        if self._rbf is not None:
+            h = self._rbf.features(nu, e)
+            theta_hat = self._rbf.output(h)
+            w_norm = self._rbf.weight_norm
+            tau_c = tau_c + theta_hat
+        else:
+            theta_hat = np.zeros(N_DOF)
+            w_norm = 0.0
+        tau, saturated = cfg.limits.clip(tau_c)
+        freeze = windup_freeze(tau_c - tau, e)                            # (7.5)
+        if tau_applied is not None and self._tau_prev is not None:
+            freeze |= windup_freeze(self._tau_prev - tau_applied, e)
+        self._tau_prev = tau
+        # Advance the states (explicit Euler, spec 11 step 6).
+        self._eps = np.clip(np.where(freeze, eps, eps + dt * e), -self._eps_max, self._eps_max)
+        if self._rbf is not None:
+            self._rbf.step(dt, h, self.rho(e), s, freeze)
+        return VelocityControlResult(
+            tau=tau, tau_unsaturated=tau_c, e=e, s=s, eps=eps.copy(),
+            disturbance_estimate=theta_hat, rbf_weight_norm=w_norm, saturated=saturated)

@@ -1,0 +1,289 @@
+"""Gaussian RBF-NN compensator of the lumped uncertainty (MODEL_SPEC section 7.3).
+
+Network (one shared hidden layer of ``n`` Gaussians, 5 outputs)::
+
+    z         = [ nu ./ v_max ; e ./ dv_max ]                  in R^10      (7.3, input)
+    h_i(z)    = exp( -||z - c_i||^2 / (2 sigma_h^2) ),          i = 1..n    (7.3, hidden)
+    Theta_hat = M_hat .* ( W_hat^T h(z) )                       [N, N m]    (7.3, output)
+
+``W_hat`` is ``n x 5`` in acceleration units [m/s^2, rad/s^2] so one gain fits every DOF.
+Adaptive law (Lyapunov-based, sigma-modification; sign of 7.3: ``e = nu - v_d`` and
+``Theta`` on the left of the model)::
+
+    w_hat_j_dot = -Gamma_j h(z) rho_j(e_j) s_j  -  lambda_sigma w_hat_j        (7.3, law)
+
+with ``rho_j = (alpha/beta) delta_j^-1 |e_j|^(alpha/beta - 1)`` from the NTSMC (7.2). Optional
+projection of each column onto ``||w_hat_j|| <= w_max``. Integrated with explicit Euler
+(spec 11 step 6); a per-DOF freeze mask implements the anti-windup of 7.5.
+
+Centres: deterministic on the diagonal of the normalised box by default (``c_i = c_bar_i 1``,
+``c_bar_i = -1 + 2 (i - 1)/(n - 1)``), or k-means on pilot samples with the width heuristic
+``sigma_h = d_max / sqrt(2 n)`` (:func:`kmeans_centres`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.cluster.vq import kmeans2
+
+from auv_velocity_ntsmc.common import N_DOF, as_dt, as_vector, config_scalar, config_vector
+
+__all__ = ['RbfConfig', 'RbfCompensator', 'diagonal_centres', 'kmeans_centres', 'RBF_LAWS',
+           'N_INPUT']
+
+#: Length of the network input ``z = [nu ./ v_max ; e ./ dv_max]``.
+N_INPUT = 2 * N_DOF
+
+#: Adaptive-law variants: sigma-modification, projection, or both.
+RBF_LAWS = ('sigma', 'projection', 'both')
+
+
+def diagonal_centres(n: int) -> NDArray[np.float64]:
+    """Deterministic centres on the diagonal of the normalised box (spec 7.3 default).
+
+    Parameters
+    ----------
+    n : int
+        Number of neurons (>= 1).
+
+    Returns
+    -------
+    ndarray, shape (n, 10)
+        Row i is ``c_bar_i * ones(10)``, ``c_bar_i = -1 + 2 i / (n - 1)`` (0-based i);
+        a single neuron sits at the origin.
+    """
+    if int(n) != n or n < 1:
+        raise ValueError(f'n: must be an integer >= 1, got {n!r}')
+    c_bar = np.zeros(1) if n == 1 else np.linspace(-1.0, 1.0, int(n))
+    return np.repeat(c_bar[:, None], N_INPUT, axis=1)
+
+
+def kmeans_centres(samples: ArrayLike, n: int,
+                   rng: np.random.Generator) -> tuple[NDArray[np.float64], float]:
+    """Centres by k-means on pilot samples of ``z`` and the usual width heuristic (spec 7.3).
+
+    Parameters
+    ----------
+    samples : array_like, shape (N, 10)
+        Normalised network inputs ``z`` collected in a pilot run (e.g. with the PD), N >= n.
+    n : int
+        Number of centres.
+    rng : numpy.random.Generator
+        Seeded generator for the k-means++ initialisation (reproducible).
+
+    Returns
+    -------
+    centres : ndarray, shape (n, 10)
+    sigma_h : float
+        ``d_max / sqrt(2 n)``, ``d_max`` the largest distance between two centres.
+    """
+    data = np.asarray(samples, dtype=float)
+    if data.ndim != 2 or data.shape[1] != N_INPUT:
+        raise ValueError(f'samples: expected shape (N, {N_INPUT}), got shape {data.shape}')
+    if int(n) != n or n < 2 or data.shape[0] < n:
+        raise ValueError(f'n: must be an integer in [2, N={data.shape[0]}], got {n!r}')
+    if not np.all(np.isfinite(data)):
+        raise ValueError('samples: entries must be finite')
+    if not isinstance(rng, np.random.Generator):
+        raise ValueError(f'rng: expected a numpy.random.Generator, got {type(rng).__name__}')
+    centres, _ = kmeans2(data, int(n), minit='++', rng=rng)
+    d_max = float(np.max(np.linalg.norm(centres[:, None, :] - centres[None, :, :], axis=2)))
+    if d_max <= 0.0:
+        raise ValueError('samples: k-means returned coincident centres (degenerate data)')
+    return centres, d_max / np.sqrt(2.0 * n)
+
+
+@dataclass(frozen=True)
+class RbfConfig:
+    """Configuration of the RBF compensator (spec 7.3, defaults of 7.4).
+
+    Attributes
+    ----------
+    n : int
+        Hidden neurons (paper Table 2: 15).
+    sigma_h : float
+        Gaussian width in normalised units [-] (> 0).
+    gamma_w : tuple of 5 float
+        Adaptation gains ``Gamma_j`` per output column (> 0) [1/(m s) for forces, see 7.3].
+    lambda_sigma : float
+        Sigma-modification leakage [1/s] (>= 0; used by laws ``'sigma'`` and ``'both'``).
+    law : str
+        ``'sigma'`` (leakage only, default), ``'projection'`` (column norm kept
+        ``<= w_max``, no leakage) or ``'both'``.
+    w_max : float
+        Projection radius per column [m/s^2 or rad/s^2] (> 0).
+    enabled : bool
+        ``False``: the controller behaves as if there were no compensator.
+    v_max : tuple of 5 float
+        Velocity normaliser [m/s, rad/s] (> 0; Table 2 bounds).
+    dv_max : tuple of 5 float
+        Error normaliser [m/s, rad/s] (> 0; Table 2 increment bounds).
+    centres : tuple of n tuples of 10 float, or None
+        Explicit centres (e.g. from :func:`kmeans_centres`); ``None``: diagonal default.
+    """
+
+    n: int = 15
+    sigma_h: float = 1.5
+    gamma_w: tuple[float, ...] = (5.0,) * N_DOF
+    lambda_sigma: float = 0.01
+    law: str = 'sigma'
+    w_max: float = 0.5
+    enabled: bool = True
+    v_max: tuple[float, ...] = (2.0, 2.0, 2.0, 0.5, 0.5)
+    dv_max: tuple[float, ...] = (0.15, 0.1, 0.1, 0.05, 0.05)
+    centres: tuple[tuple[float, ...], ...] | None = None
+
+    def __post_init__(self) -> None:
+        if isinstance(self.n, bool) or int(self.n) != self.n or self.n < 1:
+            raise ValueError(f'n: must be an integer >= 1, got {self.n!r}')
+        object.__setattr__(self, 'n', int(self.n))
+        object.__setattr__(self, 'sigma_h', config_scalar('sigma_h', self.sigma_h))
+        object.__setattr__(self, 'gamma_w', config_vector('gamma_w', self.gamma_w))
+        object.__setattr__(self, 'lambda_sigma',
+                           config_scalar('lambda_sigma', self.lambda_sigma, strict=False))
+        if self.law not in RBF_LAWS:
+            raise ValueError(f'law: expected one of {RBF_LAWS}, got {self.law!r}')
+        object.__setattr__(self, 'w_max', config_scalar('w_max', self.w_max))
+        object.__setattr__(self, 'enabled', bool(self.enabled))
+        object.__setattr__(self, 'v_max', config_vector('v_max', self.v_max))
+        object.__setattr__(self, 'dv_max', config_vector('dv_max', self.dv_max))
+        if self.centres is not None:
+            c = np.asarray(self.centres, dtype=float)
+            if c.shape != (self.n, N_INPUT) or not np.all(np.isfinite(c)):
+                raise ValueError(
+                    f'centres: expected finite entries of shape ({self.n}, {N_INPUT}), got '
+                    f'shape {c.shape}')
+            object.__setattr__(self, 'centres', tuple(tuple(float(x) for x in row) for row in c))
+
+    @classmethod
+    def from_kmeans(cls, samples: ArrayLike, rng: np.random.Generator,
+                    **kwargs: Any) -> RbfConfig:
+        """Config whose centres and ``sigma_h`` come from :func:`kmeans_centres`.
+
+        ``kwargs`` are the other fields (``n`` defaults to 15).
+        """
+        n = kwargs.pop('n', cls.n)
+        centres, sigma_h = kmeans_centres(samples, n, rng)
+        return cls(n=n, sigma_h=sigma_h, centres=tuple(map(tuple, centres)), **kwargs)
+
+    @property
+    def centre_array(self) -> NDArray[np.float64]:
+        """Centres as an array, shape (n, 10)."""
+        if self.centres is None:
+            return diagonal_centres(self.n)
+        return np.array(self.centres)
+
+
+class RbfCompensator:
+    """State (the weights) and equations of the RBF-NN compensator (spec 7.3).
+
+    The controller calls :meth:`features` and :meth:`output` to form ``Theta_hat`` and then
+    :meth:`step` once per control step to adapt the weights.
+
+    Parameters
+    ----------
+    config : RbfConfig
+    m_hat : array_like, shape (5,)
+        Nominal inertia diagonal ``M_hat`` [kg, kg, kg, kg m^2, kg m^2] (output scaling).
+    """
+
+    def __init__(self, config: RbfConfig, m_hat: ArrayLike) -> None:
+        if not isinstance(config, RbfConfig):
+            raise ValueError(f'config: expected RbfConfig, got {type(config).__name__}')
+        self.config = config
+        self._m_hat = config_vector('m_hat', m_hat)
+        self._m = np.array(self._m_hat)
+        self._c = config.centre_array
+        self._inv_2s2 = 1.0 / (2.0 * config.sigma_h ** 2)
+        self._scale = 1.0 / np.concatenate([np.array(config.v_max), np.array(config.dv_max)])
+        self._gamma = np.array(config.gamma_w)
+        self._leak = config.lambda_sigma if config.law in ('sigma', 'both') else 0.0
+        self._project = config.law in ('projection', 'both')
+        self.reset()
+
+    def reset(self) -> None:
+        """Weights back to ``W_hat(0) = 0`` (spec 7.3)."""
+        self._w = np.zeros((self.config.n, N_DOF))
+
+    @property
+    def weights(self) -> NDArray[np.float64]:
+        """``W_hat``, shape (n, 5) [m/s^2, rad/s^2] (a copy)."""
+        return self._w.copy()
+
+    def set_weights(self, w: ArrayLike) -> None:
+        """Load weights of shape (n, 5) (e.g. from a previous run); must be finite."""
+        arr = np.array(w, dtype=float)
+        if arr.shape != self._w.shape or not np.all(np.isfinite(arr)):
+            raise ValueError(f'w: expected finite entries of shape {self._w.shape}, '
+                             f'got shape {arr.shape}')
+        self._w = arr
+
+    @property
+    def weight_norm(self) -> float:
+        """Frobenius norm ``||W_hat||`` [m/s^2]."""
+        return float(np.sqrt(np.sum(self._w * self._w)))
+
+    def features(self, nu: NDArray[np.float64], e: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Hidden-layer output ``h(z)`` for ``z = [nu ./ v_max ; e ./ dv_max]``, shape (n,).
+
+        Parameters
+        ----------
+        nu : ndarray, shape (5,)
+            Measured ground velocity [m/s, rad/s].
+        e : ndarray, shape (5,)
+            Velocity error ``nu - v_d`` [m/s, rad/s].
+        """
+        z = np.concatenate([nu, e]) * self._scale
+        d = self._c - z
+        return np.exp(-np.einsum('ij,ij->i', d, d) * self._inv_2s2)
+
+    def output(self, h: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``Theta_hat = M_hat .* (W_hat^T h)``, shape (5,) [N, N m]."""
+        return self._m * (h @ self._w)
+
+    def step(self, dt: float, h: NDArray[np.float64], rho: NDArray[np.float64],
+             s: NDArray[np.float64], freeze: NDArray[np.bool_] | None = None) -> None:
+        """Advance the weights by one explicit-Euler step of the adaptive law (7.3).
+
+        Parameters
+        ----------
+        dt : float
+            Step [s], > 0.
+        h : ndarray, shape (n,)
+            Hidden-layer output at this step.
+        rho : ndarray, shape (5,)
+            ``rho_j(e_j) >= 0`` of the NTSMC (7.2) [1/s per unit of s, see 7.2].
+        s : ndarray, shape (5,)
+            Sliding variable [m, rad].
+        freeze : ndarray of bool, shape (5,), optional
+            Columns left unchanged this step (anti-windup, 7.5).
+        """
+        dt = as_dt(dt)
+        rho = as_vector('rho', rho)
+        s = as_vector('s', s)
+        w = self._w
+        # y_j = -Gamma_j h rho_j s_j, all columns at once: (n, 5).
+        y = -np.outer(h, self._gamma * rho * s)
+        if self._project:
+            norm2 = np.sum(w * w, axis=0)
+            wy = np.sum(w * y, axis=0)
+            at_edge = (norm2 >= self.config.w_max ** 2) & (wy > 0.0)
+            if np.any(at_edge):
+                y[:, at_edge] -= w[:, at_edge] * (wy[at_edge] / norm2[at_edge])
+        w_new = w + dt * (y - self._leak * w)
+        if self._project:
+            # Discrete-time safeguard: an Euler step must not leave the ball.
+            norm = np.sqrt(np.sum(w_new * w_new, axis=0))
+            over = norm > self.config.w_max
+            if np.any(over):
+                w_new[:, over] *= self.config.w_max / norm[over]
+        if freeze is not None:
+            freeze = np.asarray(freeze, dtype=bool)
+            if freeze.shape != (N_DOF,):
+                raise ValueError(f'freeze: expected shape ({N_DOF},), got {freeze.shape}')
+            w_new[:, freeze] = w[:, freeze]
+        self._w = w_new

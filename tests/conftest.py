@@ -1,0 +1,25 @@
+"""Test set-up: library tests import the packages straight from ``src/``.
+
+Node tests start the installed executables (``install/``, built by ``make setup``); the
+library tests need no build, so ``src/<package>`` is put first on ``sys.path`` here.
+"""
+
+import os
+import pathlib
+import sys
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+for pkg in sorted((ROOT / 'src').iterdir()):
+    if (pkg / 'package.xml').exists() and str(pkg) not in sys.path:
+        sys.path.insert(0, str(pkg))
+
+# Every process a test starts keeps DDS on loopback (workplace rule).
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+
+import pytest  # noqa: E402
+
+
+@pytest.fixture(scope='session')
+def repo_root() -> pathlib.Path:
+    """The repository checkout."""
+    return ROOT

@@ -30,13 +30,14 @@ import time
 
 import numpy as np
 from auv_msgs_py.geometry import time_to_ns
-from auv_msgs_py.node_runtime import RunFinished, StartupError, run_node
+from auv_msgs_py.node_runtime import RejectionLog, RunFinished, run_node, StartupError
 from auv_msgs_py.params import ParamSpec, declare, values
 from auv_msgs_py.qos import qos_for
 from auv_msgs_py.shared import default_config_path
 from auv_thrust_alloc.allocation import ThrusterConfig, allocation_matrix
 from geometry_msgs.msg import TwistStamped, WrenchStamped
 from nav_msgs.msg import Odometry
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -79,6 +80,7 @@ class PlantNode(Node):
     def __init__(self) -> None:
         super().__init__('plant')
         declare(self, PARAMS)
+        self.rejections = RejectionLog(self.get_logger())
         cfg = values(self, PARAMS)
         if cfg['mode'] not in ('lockstep', 'realtime'):
             raise StartupError(f"mode: expected 'lockstep' or 'realtime', got {cfg['mode']!r}")
@@ -136,7 +138,7 @@ class PlantNode(Node):
         try:
             ns, thrust = cv.thrust_from_msg(msg)
         except cv.MessageError as exc:
-            self.get_logger().error(f'rejected setpoint: {exc}', throttle_duration_sec=1.0)
+            self.rejections.reject('setpoint', exc)
             return
         self.thrust = np.clip(thrust, self.t_min, self.t_max)
         self.thrust_ns = ns
@@ -147,7 +149,7 @@ class PlantNode(Node):
         try:
             ns, current = cv.current_from_msg(msg)
         except cv.MessageError as exc:
-            self.get_logger().error(f'rejected current: {exc}', throttle_duration_sec=1.0)
+            self.rejections.reject('current', exc)
             return
         self.current, self.current_ns = current, ns
         self.try_advance()
@@ -156,8 +158,7 @@ class PlantNode(Node):
         try:
             ns, wrench = cv.wrench_from_msg(msg)
         except cv.MessageError as exc:
-            self.get_logger().error(f'rejected disturbance wrench: {exc}',
-                                    throttle_duration_sec=1.0)
+            self.rejections.reject('disturbance wrench', exc)
             return
         self.wrench, self.wrench_ns = wrench, ns
         self.try_advance()
@@ -202,9 +203,16 @@ class PlantNode(Node):
         if duration > 0.0 and self.now_ns >= time_to_ns(duration):
             self.finished = True
             self.publish_state()
+            self.flush()
             self.get_logger().info(f'run finished at t = {self.now_ns * 1e-9:.2f} s')
             raise RunFinished(0)
         self.publish_state()
+
+    def flush(self, timeout: float = 5.0) -> None:
+        """Wait until every subscriber acknowledged the last messages (reliable QoS)."""
+        for pub in (self.pub_odom, self.pub_clock):
+            if pub is not None and not pub.wait_for_all_acked(Duration(seconds=timeout)):
+                self.get_logger().warning(f'{pub.topic_name}: not all subscribers acknowledged')
 
     def advance(self) -> None:
         tau = self.B @ self.thrust

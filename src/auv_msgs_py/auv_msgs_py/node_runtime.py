@@ -9,10 +9,11 @@ prints one line naming the problem and exits with status 2 instead of a tracebac
 from __future__ import annotations
 
 import os
+import re
 import sys
 from collections.abc import Callable
 
-__all__ = ['run_node', 'StartupError', 'RunFinished']
+__all__ = ['run_node', 'StartupError', 'RunFinished', 'RejectionLog']
 
 
 class StartupError(RuntimeError):
@@ -56,3 +57,31 @@ def run_node(factory: Callable[[], object], args: list[str] | None = None) -> in
             node.destroy_node()
         rclpy.try_shutdown()
     return status
+
+
+class RejectionLog:
+    """Throttled error log of rejected inputs, throttled per kind of problem.
+
+    rclpy's ``throttle_duration_sec`` throttles per call site, which would hide a second,
+    different problem arriving within the period; here each problem kind (the message text
+    without its numbers and bracketed values) has its own throttle. Counts are kept.
+    """
+
+    def __init__(self, logger, period: float = 1.0) -> None:
+        import time
+
+        self._logger = logger
+        self._period = period
+        self._last: dict[str, float] = {}
+        self._clock = time.monotonic
+        self.count = 0
+
+    def reject(self, what: str, exc: Exception) -> None:
+        """Log ``rejected <what>: <exc>`` unless the same kind was logged within the period."""
+        self.count += 1
+        text = str(exc)
+        key = what + re.sub(r'\[.*?\]|\(.*?\)|[-+.\deE]+', '', text)
+        now = self._clock()
+        if now - self._last.get(key, -1e18) >= self._period:
+            self._last[key] = now
+            self._logger.error(f'rejected {what}: {text} ({self.count} rejected so far)')

@@ -1,0 +1,159 @@
+"""``allocator`` node: body wrench -> five thruster setpoints.
+
+Subscribes
+    ``/auv/wrench_cmd`` (``geometry_msgs/WrenchStamped``, ``base_link_frd`` [N, N m]).
+Publishes
+    ``/auv/thrusters/setpoint`` (``sensor_msgs/JointState``: ``name`` in the fixed order
+    ``surge, sway_fwd, sway_aft, heave_fwd, heave_aft``, ``effort`` [N]), one message per
+    wrench, with the wrench's stamp;
+    ``/auv/thrusters/status`` (labelled ``Float64MultiArray``: stamp, achieved wrench,
+    shortfall, saturation flags, scale, armed, stale, degraded);
+    ``/auv/armed`` (``std_msgs/Bool``, latched).
+Service
+    ``~/arm`` (``std_srvs/SetBool``): thrust stays zero until armed.
+
+Safe output: zero thrust while disarmed, and when no valid wrench arrived for
+``wrench_timeout`` seconds of ROS time (checked by a watchdog timer). A malformed wrench is
+rejected with a throttled error naming the problem; the last valid one stays in use.
+"""
+
+from __future__ import annotations
+
+from geometry_msgs.msg import WrenchStamped
+import numpy as np
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool, Float64MultiArray
+from std_srvs.srv import SetBool
+
+from auv_dynamics.config import load_vehicle_file
+from auv_dynamics.params import ConfigError
+from auv_msgs_py import conversions as cv
+from auv_msgs_py.contract import THRUSTER_NAMES
+from auv_msgs_py.node_runtime import RejectionLog, run_node, StartupError
+from auv_msgs_py.params import declare, ParamSpec, values
+from auv_msgs_py.qos import qos_for
+from auv_msgs_py.shared import default_config_path
+from auv_thrust_alloc.allocation import ThrustAllocator, ThrusterConfig
+
+PARAMS = (
+    ParamSpec('vehicle_file', '', 'vehicle YAML with the thruster geometry '
+              '(empty: share/auv_dynamics/config/vehicle.yaml)', read_only=True),
+    ParamSpec('saturation', 'priority', 'clip | scale (direction-preserving) | priority '
+              '(moments first, MODEL_SPEC 4.4)', read_only=True),
+    ParamSpec('enabled', [True] * 5, 'thrusters in service, in setpoint order; a disabled '
+              'thruster is held at 0 N and the status reports degraded authority',
+              read_only=True),
+    ParamSpec('auto_arm', False, 'arm at start-up (simulation); a vehicle arms via ~/arm',
+              read_only=True),
+    ParamSpec('wrench_timeout', 0.5, 'a wrench older than this gives zero thrust [s, ROS time]',
+              (1e-3, 60.0)),
+)
+
+
+class AllocatorNode(Node):
+    """Thin ROS wrapper of :class:`auv_thrust_alloc.allocation.ThrustAllocator`."""
+
+    def __init__(self) -> None:
+        super().__init__('allocator')
+        declare(self, PARAMS)
+        self.rejections = RejectionLog(self.get_logger())
+        cfg = values(self, PARAMS)
+        path = cfg['vehicle_file'] or default_config_path('auv_dynamics', 'vehicle.yaml')
+        try:
+            _, thr = load_vehicle_file(path)
+            geometry = {k: thr[k] for k in ('l_y', 'l_z', 't_min', 't_max') if k in thr}
+            self.allocator = ThrustAllocator(ThrusterConfig(
+                **geometry, mode=cfg['saturation'], enabled=tuple(cfg['enabled'])))
+        except (ConfigError, ValueError, TypeError) as exc:
+            raise StartupError(f'allocator: {exc}') from None
+        self.cfg = cfg
+        self.armed = bool(cfg['auto_arm'])
+        self.last_wrench_ns: int | None = None       # ROS time of the last valid wrench
+        self.stale = False
+        self.pub_setpoint = self.create_publisher(
+            JointState, '/auv/thrusters/setpoint', qos_for('/auv/thrusters/setpoint'))
+        self.pub_status = self.create_publisher(
+            Float64MultiArray, '/auv/thrusters/status', qos_for('/auv/thrusters/status'))
+        self.pub_armed = self.create_publisher(Bool, '/auv/armed', qos_for('/auv/armed'))
+        self.create_subscription(WrenchStamped, '/auv/wrench_cmd', self.on_wrench,
+                                 qos_for('/auv/wrench_cmd'))
+        self.create_service(SetBool, '~/arm', self.on_arm)
+        self.create_timer(0.05, self.watchdog)
+        self.publish_armed()
+        self.add_on_set_parameters_callback(self.on_set_parameters)
+        self.get_logger().info(f"allocator ready: saturation={cfg['saturation']} "
+                               f'armed={self.armed} vehicle={path}')
+
+    def on_set_parameters(self, params):
+        from rcl_interfaces.msg import SetParametersResult
+
+        for p in params:
+            if p.name == 'wrench_timeout':
+                self.cfg = {**self.cfg, 'wrench_timeout': p.value}
+        return SetParametersResult(successful=True)
+
+    def publish_armed(self) -> None:
+        self.pub_armed.publish(Bool(data=self.armed))
+
+    def on_arm(self, request, response):
+        self.armed = bool(request.data)
+        self.publish_armed()
+        if not self.armed:
+            self.publish(self.get_clock().now().nanoseconds, np.zeros(5), None)
+        response.success = True
+        response.message = 'armed' if self.armed else 'disarmed: thrust held at zero'
+        self.get_logger().info(response.message)
+        return response
+
+    def on_wrench(self, msg: WrenchStamped) -> None:
+        try:
+            ns, tau = cv.wrench_from_msg(msg)
+        except cv.MessageError as exc:
+            self.rejections.reject('wrench', exc)
+            return
+        self.last_wrench_ns = self.get_clock().now().nanoseconds
+        if self.stale:
+            self.get_logger().info('wrench input resumed')
+            self.stale = False
+        result = self.allocator.allocate(tau)
+        thrust = result.thrust if self.armed else np.zeros(5)
+        if not self.armed:
+            self.get_logger().warning('not armed: thrust held at zero', once=True)
+        self.publish(ns, thrust, result)
+
+    def publish(self, ns: int, thrust: np.ndarray, result) -> None:
+        self.pub_setpoint.publish(cv.thrust_to_msg(ns, thrust, THRUSTER_NAMES))
+        nan5 = np.full(5, np.nan)
+        self.pub_status.publish(cv.status_to_msg({
+            'stamp': ns * 1e-9,
+            'thrust': thrust,
+            'tau_requested': nan5 if result is None else result.tau_requested,
+            'tau_achieved': self.allocator.matrix @ thrust,
+            'shortfall': nan5 if result is None else result.shortfall,
+            'saturated': np.zeros(5) if result is None else result.saturated.astype(float),
+            'scale': 1.0 if result is None else result.scale,
+            'armed': float(self.armed),
+            'stale': float(self.stale),
+            'degraded': float(not all(self.cfg['enabled'])),
+        }))
+
+    def watchdog(self) -> None:
+        """Zero thrust once the wrench input is older than ``wrench_timeout``."""
+        now = self.get_clock().now().nanoseconds
+        if self.last_wrench_ns is None or self.stale:
+            return
+        if now - self.last_wrench_ns > self.cfg['wrench_timeout'] * 1e9:
+            self.stale = True
+            self.get_logger().warning(
+                f"no wrench for {self.cfg['wrench_timeout']} s: zero thrust (safe output)")
+            self.publish(now, np.zeros(5), None)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``ros2 run auv_thrust_alloc allocator``."""
+    return run_node(AllocatorNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -6,16 +6,17 @@ import subprocess
 import sys
 
 import numpy as np
+from numpy.testing import assert_allclose, assert_array_equal
 import pytest
+
 from auv_thrust_alloc.allocation import (
-    MODES,
-    THRUSTER_NAMES,
-    ThrustAllocator,
-    ThrusterConfig,
     allocation_inverse,
     allocation_matrix,
+    MODES,
+    ThrustAllocator,
+    THRUSTER_NAMES,
+    ThrusterConfig,
 )
-from numpy.testing import assert_allclose, assert_array_equal
 
 T_MIN, T_MAX = -90.0, 135.0  # paper limits [N]
 #: Box of random requests, well beyond the reachable set [N, N, N, N m, N m].

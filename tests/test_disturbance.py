@@ -6,20 +6,21 @@ import subprocess
 import sys
 
 import numpy as np
+from numpy.testing import assert_allclose, assert_array_equal
 import pytest
+
 from auv_dynamics.disturbance import (
     CompositeDisturbance,
     ConstantCurrent,
     DisturbanceSample,
     GaussMarkovCurrent,
+    hold_index,
+    make_disturbance,
     NoDisturbance,
     RandomCurrent,
     WaveCurrent,
     WrenchPulses,
-    hold_index,
-    make_disturbance,
 )
-from numpy.testing import assert_allclose, assert_array_equal
 
 W1 = np.array([10.0, 0.0, -5.0, 1.0, 2.0])  # [N, N, N, N m, N m]
 W2 = np.array([0.0, 3.0, 0.0, 0.0, -4.0])

@@ -1,16 +1,16 @@
 """Oracles for the 5-DOF plant library (MODEL_SPEC sections 1-3)."""
 
 import numpy as np
-import pytest
-from auv_dynamics.kinematics import jacobian, jacobian_inverse, rotation, ssa
-from auv_dynamics.model import VehicleModel
-from auv_dynamics.params import ConfigError, VehicleParams
-from auv_dynamics.plant import PitchLimitExceeded, Plant
 from numpy.testing import assert_allclose
+import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from auv_dynamics.config import load_vehicle_file, load_yaml
+from auv_dynamics.kinematics import jacobian, jacobian_inverse, rotation, ssa
+from auv_dynamics.model import VehicleModel
+from auv_dynamics.params import ConfigError, VehicleParams
+from auv_dynamics.plant import PitchLimitExceeded, Plant
 
 RNG = np.random.default_rng(20221202)
 

@@ -1,10 +1,9 @@
 """Plant, disturbance and allocator nodes as real processes over DDS (loopback)."""
 
+from graph_util import ros_context, spin_until, start_node, stop
 import numpy as np
 from numpy.testing import assert_allclose
 import pytest
-
-from graph_util import ros_context, spin_until, start_node, stop
 
 from auv_dynamics.disturbance import make_disturbance
 from auv_dynamics.params import VehicleParams

@@ -1,7 +1,7 @@
 """ament_python set-up of auv_dynamics (REP-144 layout)."""
 
-import os
 from glob import glob
+import os
 
 from setuptools import find_packages, setup
 

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-import pathlib
 from collections.abc import Mapping
+import pathlib
 from typing import Any
 
 import yaml

@@ -20,10 +20,10 @@ are functions of ``(seed, k)``), so a run is reproducible whatever the query ord
 from __future__ import annotations
 
 import abc
-import math
-import numbers
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+import math
+import numbers
 from typing import Any
 
 import numpy as np

@@ -73,7 +73,7 @@ def spec_from_params(cfg: dict) -> dict:
     starts, durations, wrenches = (cfg['pulses.start'], cfg['pulses.duration'],
                                    cfg['pulses.wrench'])
     pulses = [(s, d, wrenches[5 * i:5 * i + 5]) for i, (s, d) in
-              enumerate(zip(starts, durations)) if s >= 0.0]
+              enumerate(zip(starts, durations, strict=False)) if s >= 0.0]
     if len(starts) != len(durations) or (pulses and len(wrenches) != 5 * len(starts)):
         raise StartupError('pulses: start, duration and wrench (5 per pulse) must agree in '
                            f'length, got {len(starts)}, {len(durations)}, {len(wrenches)}')

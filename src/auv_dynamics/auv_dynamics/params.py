@@ -7,10 +7,10 @@ everywhere is ``(surge, sway, heave, pitch, yaw) = (u, v, w, q, r)``.
 
 from __future__ import annotations
 
-import dataclasses
-import math
 from collections.abc import Mapping
+import dataclasses
 from dataclasses import dataclass
+import math
 from typing import Any
 
 import numpy as np

@@ -28,15 +28,9 @@ from __future__ import annotations
 
 import time
 
-import numpy as np
-from auv_msgs_py.geometry import time_to_ns
-from auv_msgs_py.node_runtime import RejectionLog, RunFinished, run_node, StartupError
-from auv_msgs_py.params import ParamSpec, declare, values
-from auv_msgs_py.qos import qos_for
-from auv_msgs_py.shared import default_config_path
-from auv_thrust_alloc.allocation import ThrusterConfig, allocation_matrix
 from geometry_msgs.msg import TwistStamped, WrenchStamped
 from nav_msgs.msg import Odometry
+import numpy as np
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -46,6 +40,12 @@ from auv_dynamics.config import load_vehicle_file
 from auv_dynamics.params import ConfigError
 from auv_dynamics.plant import PitchLimitExceeded, Plant
 from auv_msgs_py import conversions as cv
+from auv_msgs_py.geometry import time_to_ns
+from auv_msgs_py.node_runtime import RejectionLog, run_node, RunFinished, StartupError
+from auv_msgs_py.params import declare, ParamSpec, values
+from auv_msgs_py.qos import qos_for
+from auv_msgs_py.shared import default_config_path
+from auv_thrust_alloc.allocation import allocation_matrix, ThrusterConfig
 
 PARAMS = (
     ParamSpec('vehicle_file', '', 'vehicle YAML (empty: share/auv_dynamics/config/vehicle.yaml)',

@@ -9,10 +9,10 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import TwistStamped, WrenchStamped
 from nav_msgs.msg import Odometry
+import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState

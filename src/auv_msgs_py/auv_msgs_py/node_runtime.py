@@ -8,10 +8,10 @@ prints one line naming the problem and exits with status 2 instead of a tracebac
 
 from __future__ import annotations
 
+from collections.abc import Callable
 import os
 import re
 import sys
-from collections.abc import Callable
 
 __all__ = ['run_node', 'StartupError', 'RunFinished', 'RejectionLog']
 

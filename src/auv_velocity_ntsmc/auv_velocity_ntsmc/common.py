@@ -57,7 +57,7 @@ def as_vector(name: str, value: ArrayLike, n: int = N_DOF) -> NDArray[np.float64
         raise ValueError(f'{name}: expected {n} numbers, got {value!r}') from exc
     if arr.shape != (n,):
         raise ValueError(f'{name}: expected shape ({n},), got shape {arr.shape}')
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise ValueError(f'{name}: entries must be finite, got {arr.tolist()}')
     return arr
 
@@ -196,6 +196,9 @@ class TauLimits:
                 f'tau_max={list(hi)}')
         object.__setattr__(self, 'tau_max', hi)
         object.__setattr__(self, 'tau_min', lo)
+        # Cached arrays for the hot path (not fields: eq/hash/repr use the tuples only).
+        object.__setattr__(self, '_hi', np.array(hi))
+        object.__setattr__(self, '_lo', np.array(lo))
 
     @classmethod
     def paper_literal(cls) -> TauLimits:
@@ -215,7 +218,7 @@ class TauLimits:
 
     def clip(self, tau: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
         """Clip ``tau`` (5,) to the box; return the clipped force and the saturated mask."""
-        hi, lo = self.upper, self.lower
+        hi, lo = self._hi, self._lo
         return np.minimum(np.maximum(tau, lo), hi), (tau > hi) | (tau < lo)
 
 

@@ -222,9 +222,10 @@ class NtsmcController:
             freeze |= windup_freeze(self._tau_prev - tau_applied, e)
         self._tau_prev = tau
         # Advance the states (explicit Euler, spec 11 step 6).
-        self._eps = np.clip(np.where(freeze, eps, eps + dt * e), -self._eps_max, self._eps_max)
+        eps_new = np.where(freeze, eps, eps + dt * e)
+        self._eps = np.minimum(np.maximum(eps_new, -self._eps_max), self._eps_max)
         if self._rbf is not None:
-            self._rbf.step(dt, h, self.rho(e), s, freeze)
+            self._rbf._update(dt, h, self.rho(e), s, freeze)
         return VelocityControlResult(
             tau=tau, tau_unsaturated=tau_c, e=e, s=s, eps=eps.copy(),
             disturbance_estimate=theta_hat, rbf_weight_norm=w_norm, saturated=saturated)

@@ -225,7 +225,8 @@ class RbfCompensator:
     @property
     def weight_norm(self) -> float:
         """Frobenius norm ``||W_hat||`` [m/s^2]."""
-        return float(np.sqrt(np.sum(self._w * self._w)))
+        flat = self._w.ravel()
+        return float(np.sqrt(flat @ flat))
 
     def features(self, nu: NDArray[np.float64], e: NDArray[np.float64]) -> NDArray[np.float64]:
         """Hidden-layer output ``h(z)`` for ``z = [nu ./ v_max ; e ./ dv_max]``, shape (n,).
@@ -262,12 +263,23 @@ class RbfCompensator:
         freeze : ndarray of bool, shape (5,), optional
             Columns left unchanged this step (anti-windup, 7.5).
         """
-        dt = as_dt(dt)
-        rho = as_vector('rho', rho)
-        s = as_vector('s', s)
+        freeze_mask = None
+        if freeze is not None:
+            freeze_mask = np.asarray(freeze, dtype=bool)
+            if freeze_mask.shape != (N_DOF,):
+                raise ValueError(f'freeze: expected shape ({N_DOF},), got {freeze_mask.shape}')
+        h = np.asarray(h, dtype=float)
+        if h.shape != (self.config.n,) or not np.isfinite(h).all():
+            raise ValueError(f'h: expected finite entries of shape ({self.config.n},), got '
+                             f'shape {h.shape}')
+        self._update(as_dt(dt), h, as_vector('rho', rho), as_vector('s', s), freeze_mask)
+
+    def _update(self, dt: float, h: NDArray[np.float64], rho: NDArray[np.float64],
+                s: NDArray[np.float64], freeze: NDArray[np.bool_] | None) -> None:
+        """:meth:`step` without input validation (the controller's inputs are checked)."""
         w = self._w
         # y_j = -Gamma_j h rho_j s_j, all columns at once: (n, 5).
-        y = -np.outer(h, self._gamma * rho * s)
+        y = h[:, None] * (-self._gamma * rho * s)
         if self._project:
             norm2 = np.sum(w * w, axis=0)
             wy = np.sum(w * y, axis=0)
@@ -281,9 +293,6 @@ class RbfCompensator:
             over = norm > self.config.w_max
             if np.any(over):
                 w_new[:, over] *= self.config.w_max / norm[over]
-        if freeze is not None:
-            freeze = np.asarray(freeze, dtype=bool)
-            if freeze.shape != (N_DOF,):
-                raise ValueError(f'freeze: expected shape ({N_DOF},), got {freeze.shape}')
+        if freeze is not None and freeze.any():
             w_new[:, freeze] = w[:, freeze]
         self._w = w_new

@@ -6,11 +6,11 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from auv_dynamics.config import load_vehicle_file, load_yaml
 from auv_dynamics.kinematics import jacobian, jacobian_inverse, rotation, ssa
 from auv_dynamics.model import VehicleModel
-from auv_dynamics.params import ConfigError, VehicleParams
+from auv_dynamics.params import ConfigError, load_vehicle_file, VehicleParams
 from auv_dynamics.plant import PitchLimitExceeded, Plant
+from auv_msgs_py.config_io import load_yaml
 
 RNG = np.random.default_rng(20221202)
 

@@ -3,7 +3,7 @@
 <package format="3">
   <name>auv_msgs_py</name>
   <version>0.1.0</version>
-  <description>The graph contract of the AUV stack: topic names, QoS, frame ids, parameter helpers and numpy <-> message conversions.</description>
+  <description>The graph contract of the AUV stack: topic names, QoS, frame ids, parameter helpers and numpy-to-message conversions.</description>
   <maintainer email="maintainers@auv-cascade.invalid">AUV cascade maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -16,6 +16,8 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -34,7 +34,7 @@ setup(
     maintainer_email='maintainers@auv-cascade.invalid',
     description=(
         'The graph contract of the AUV stack: topic names, QoS, frame ids, parameter '
-        'helpers and numpy <-> message conversions.'
+        'helpers and numpy-to-message conversions.'
     ),
     license='Apache-2.0',
     extras_require={'test': ['pytest']},

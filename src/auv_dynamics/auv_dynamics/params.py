@@ -15,14 +15,12 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ['VehicleParams', 'ConfigError', 'CORIOLIS_MODES', 'DOF_NAMES']
+from auv_msgs_py.config_io import ConfigError, load_yaml, section
+
+__all__ = ['VehicleParams', 'ConfigError', 'CORIOLIS_MODES', 'DOF_NAMES', 'load_vehicle_file']
 
 DOF_NAMES = ('surge', 'sway', 'heave', 'pitch', 'yaw')
 CORIOLIS_MODES = ('full', 'no_munk', 'rigid_only')
-
-
-class ConfigError(ValueError):
-    """A configuration value is missing, malformed or non-physical."""
 
 
 def _vec(name: str, value: Any, n: int) -> tuple[float, ...]:
@@ -159,3 +157,16 @@ class VehicleParams:
         """Plain-python mapping of every field (for manifests and ROS parameters)."""
         out = dataclasses.asdict(self)
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in out.items()}
+
+
+def load_vehicle_file(path) -> tuple[VehicleParams, dict[str, Any]]:
+    """Load ``config/vehicle.yaml``: the vehicle parameters and the raw ``thrusters`` section.
+
+    Every error message starts with the file name and names the offending key.
+    """
+    data = load_yaml(path)
+    try:
+        params = VehicleParams.from_mapping(section(data, 'vehicle', str(path)))
+    except ConfigError as exc:
+        raise ConfigError(f'{path}: {exc}') from None
+    return params, section(data, 'thrusters', str(path))

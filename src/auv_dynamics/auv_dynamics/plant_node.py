@@ -36,8 +36,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from auv_dynamics.config import load_vehicle_file
-from auv_dynamics.params import ConfigError
+from auv_dynamics.params import ConfigError, load_vehicle_file
 from auv_dynamics.plant import PitchLimitExceeded, Plant
 from auv_msgs_py import conversions as cv
 from auv_msgs_py.geometry import time_to_ns

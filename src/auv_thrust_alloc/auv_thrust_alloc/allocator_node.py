@@ -26,9 +26,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64MultiArray
 from std_srvs.srv import SetBool
 
-from auv_dynamics.config import load_vehicle_file
-from auv_dynamics.params import ConfigError
 from auv_msgs_py import conversions as cv
+from auv_msgs_py.config_io import ConfigError, load_yaml, section
 from auv_msgs_py.contract import THRUSTER_NAMES
 from auv_msgs_py.node_runtime import RejectionLog, run_node, StartupError
 from auv_msgs_py.params import declare, ParamSpec, values
@@ -38,7 +37,7 @@ from auv_thrust_alloc.allocation import ThrustAllocator, ThrusterConfig
 
 PARAMS = (
     ParamSpec('vehicle_file', '', 'vehicle YAML with the thruster geometry '
-              '(empty: share/auv_dynamics/config/vehicle.yaml)', read_only=True),
+              '(empty: share/auv_thrust_alloc/config/vehicle.yaml)', read_only=True),
     ParamSpec('saturation', 'priority', 'clip | scale (direction-preserving) | priority '
               '(moments first, MODEL_SPEC 4.4)', read_only=True),
     ParamSpec('enabled', [True] * 5, 'thrusters in service, in setpoint order; a disabled '
@@ -59,9 +58,9 @@ class AllocatorNode(Node):
         declare(self, PARAMS)
         self.rejections = RejectionLog(self.get_logger())
         cfg = values(self, PARAMS)
-        path = cfg['vehicle_file'] or default_config_path('auv_dynamics', 'vehicle.yaml')
+        path = cfg['vehicle_file'] or default_config_path('auv_thrust_alloc', 'vehicle.yaml')
         try:
-            _, thr = load_vehicle_file(path)
+            thr = section(load_yaml(path), 'thrusters', path)
             geometry = {k: thr[k] for k in ('l_y', 'l_z', 't_min', 't_max') if k in thr}
             self.allocator = ThrustAllocator(ThrusterConfig(
                 **geometry, mode=cfg['saturation'], enabled=tuple(cfg['enabled'])))

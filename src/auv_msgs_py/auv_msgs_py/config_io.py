@@ -1,4 +1,7 @@
-"""Safe loading of the YAML files of the stack with errors that name the problem."""
+"""Safe loading of the YAML files of the stack, with errors that name the problem.
+
+Pure Python (PyYAML only): the libraries use it as well as the nodes.
+"""
 
 from __future__ import annotations
 
@@ -8,9 +11,11 @@ from typing import Any
 
 import yaml
 
-from auv_dynamics.params import ConfigError, VehicleParams
+__all__ = ['ConfigError', 'load_yaml', 'section']
 
-__all__ = ['load_yaml', 'load_vehicle_file', 'section']
+
+class ConfigError(ValueError):
+    """A configuration value is missing, malformed or non-physical."""
 
 
 def load_yaml(path: str | pathlib.Path) -> dict[str, Any]:
@@ -49,16 +54,3 @@ def section(data: Mapping[str, Any], key: str, source: str) -> dict[str, Any]:
         raise ConfigError(f'{source}: section {key!r} must be a mapping, '
                           f'got {type(value).__name__}')
     return dict(value)
-
-
-def load_vehicle_file(path: str | pathlib.Path) -> tuple[VehicleParams, dict[str, Any]]:
-    """Load ``config/vehicle.yaml``: the vehicle parameters and the raw ``thrusters`` section.
-
-    Every error message starts with the file name and names the offending key.
-    """
-    data = load_yaml(path)
-    try:
-        params = VehicleParams.from_mapping(section(data, 'vehicle', str(path)))
-    except ConfigError as exc:
-        raise ConfigError(f'{path}: {exc}') from None
-    return params, section(data, 'thrusters', str(path))

@@ -35,42 +35,19 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool
 
 from auv_dynamics.params import ConfigError, load_vehicle_file
 from auv_dynamics.plant import PitchLimitExceeded, Plant
+from auv_dynamics.plant_config import PARAMS
 from auv_msgs_py import conversions as cv
 from auv_msgs_py.geometry import time_to_ns
 from auv_msgs_py.node_runtime import RejectionLog, run_node, RunFinished, StartupError
-from auv_msgs_py.params import declare, ParamSpec, values
+from auv_msgs_py.params import declare, values
 from auv_msgs_py.qos import qos_for
 from auv_msgs_py.shared import default_config_path
-from auv_thrust_alloc.allocation import allocation_matrix, ThrusterConfig
-
-PARAMS = (
-    ParamSpec('vehicle_file', '', 'vehicle YAML (empty: share/auv_dynamics/config/vehicle.yaml)',
-              read_only=True),
-    ParamSpec('mode', 'lockstep', "'lockstep' (owns /clock, waits for commands) or 'realtime'",
-              read_only=True),
-    ParamSpec('dt', 0.01, 'integration step [s]', (1e-4, 0.1), read_only=True),
-    ParamSpec('substeps', 1, 'RK4 sub-steps per step [-]', (1, 100), read_only=True),
-    ParamSpec('initial_pose', [0.0, 10.0, 0.0, 0.0, 0.0],
-              'eta(0) = [x, y, z, theta, psi] in odom_ned [m, m, m, rad, rad]', read_only=True),
-    ParamSpec('initial_velocity', [0.0] * 5,
-              'nu(0) over ground = [u, v, w, q, r] [m/s, rad/s]', read_only=True),
-    ParamSpec('duration', 100.0, 'simulated time after which the run ends, 0 = never [s]',
-              (0.0, 1e7), read_only=True),
-    ParamSpec('input_timeout', 0.1, 'realtime: setpoints older than this give zero thrust [s]',
-              (1e-3, 10.0)),
-    ParamSpec('lockstep.expect_disturbance', True,
-              'lockstep: also wait for the disturbance stamped t_n before stepping',
-              read_only=True),
-    ParamSpec('lockstep.wait_subscribers', 1,
-              'lockstep: odometry subscribers that must be present before t = 0 [-]', (0, 64),
-              read_only=True),
-    ParamSpec('lockstep.resend_period', 1.0,
-              'lockstep: wall time without an answer before the odometry is re-sent [s]',
-              (0.01, 60.0)),
-)
+from auv_thrust_alloc.allocation import allocation_matrix
+from auv_thrust_alloc.node_config import thruster_config
 
 
 class PlantNode(Node):
@@ -86,8 +63,7 @@ class PlantNode(Node):
         path = cfg['vehicle_file'] or default_config_path('auv_dynamics', 'vehicle.yaml')
         try:
             params, thr = load_vehicle_file(path)
-            thrusters = ThrusterConfig(**{k: thr[k] for k in ('l_y', 'l_z', 't_min', 't_max')
-                                          if k in thr})
+            thrusters = thruster_config(thr)
             self.plant = Plant(params, dt=cfg['dt'], substeps=cfg['substeps'],
                                eta0=cfg['initial_pose'], nu0=cfg['initial_velocity'])
         except (ConfigError, ValueError, TypeError) as exc:
@@ -107,6 +83,7 @@ class PlantNode(Node):
         self.wrench_ns: int | None = None
         self.started = False
         self.finished = False
+        self.recorder_ready = not cfg['lockstep.wait_for_recorder']
         self.last_progress = time.monotonic()
 
         self.pub_odom = self.create_publisher(
@@ -120,6 +97,8 @@ class PlantNode(Node):
         self.create_subscription(WrenchStamped, '/auv/disturbance/wrench', self.on_wrench,
                                  qos_for('/auv/disturbance/wrench'))
         if cfg['mode'] == 'lockstep':
+            self.create_subscription(Bool, '/auv/recorder/ready', self.on_recorder_ready,
+                                     qos_for('/auv/recorder/ready'))
             self.create_timer(0.05, self.lockstep_watchdog)
         else:
             self.create_timer(cfg['dt'], self.realtime_tick)
@@ -163,6 +142,11 @@ class PlantNode(Node):
         self.try_advance()
 
     # -- lockstep -------------------------------------------------------------------------------
+    def on_recorder_ready(self, msg: Bool) -> None:
+        if msg.data and not self.recorder_ready:
+            self.recorder_ready = True
+            self.get_logger().info('recorder ready')
+
     def publish_state(self) -> None:
         state = self.plant.state
         ns = self.now_ns
@@ -175,8 +159,11 @@ class PlantNode(Node):
         if self.finished:
             return
         if not self.started:
-            if self.count_subscribers('/auv/odometry') < self.cfg['lockstep.wait_subscribers']:
+            if self.pub_odom.get_subscription_count() < self.cfg['lockstep.wait_subscribers']:
                 self.get_logger().info('waiting for odometry subscribers', once=True)
+                return
+            if not self.recorder_ready:
+                self.get_logger().info('waiting for the recorder', once=True)
                 return
             self.started = True
             self.get_logger().info('lockstep started at t = 0')
@@ -233,6 +220,11 @@ class PlantNode(Node):
         state = self.plant.state
         stamp = self.get_clock().now().nanoseconds
         self.pub_odom.publish(cv.odometry_to_msg(stamp, state.eta, state.nu))
+        duration = self.cfg['duration']
+        if duration > 0.0 and self.plant.t >= duration - 0.5 * self.cfg['dt']:
+            self.flush()
+            self.get_logger().info(f'run finished after {self.plant.t:.2f} s')
+            raise RunFinished(0)
 
 
 def main(args: list[str] | None = None) -> int:

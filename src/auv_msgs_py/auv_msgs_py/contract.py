@@ -18,7 +18,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ['WORLD_FRAME', 'BODY_FRAME', 'Topic', 'TOPICS', 'THRUSTER_NAMES', 'topic']
+__all__ = ['WORLD_FRAME', 'BODY_FRAME', 'Topic', 'TOPICS', 'THRUSTER_NAMES', 'RECORDED_TOPICS',
+           'topic']
 
 WORLD_FRAME = 'odom_ned'
 BODY_FRAME = 'base_link_frd'
@@ -78,7 +79,14 @@ TOPICS: dict[str, Topic] = {t.name: t for t in (
           'achieved wrench, shortfall and saturation flags of the allocation'),
     Topic('/auv/armed', 'std_msgs/msg/Bool', 'latched', 'allocator',
           'true while thrust may be commanded'),
+    Topic('/auv/recorder/ready', 'std_msgs/msg/Bool', 'latched', 'recorder',
+          'true once the recorder has found a publisher for every topic it records'),
+    Topic('/auv/run_manifest', 'std_msgs/msg/String', 'latched', 'recorder',
+          'JSON manifest of the run (scenario, parameters, seed, commit); written into the bag'),
 )}
+
+#: Topics the recorder writes by default (everything but its own ready flag).
+RECORDED_TOPICS = tuple(name for name in TOPICS if name != '/auv/recorder/ready')
 
 
 def topic(name: str) -> Topic:

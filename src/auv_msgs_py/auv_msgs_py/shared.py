@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 import pathlib
 
-__all__ = ['default_config_path', 'repo_root']
+__all__ = ['default_config_path', 'repo_root', 'message_class']
 
 
 def repo_root() -> pathlib.Path | None:
@@ -32,3 +32,14 @@ def default_config_path(package: str, filename: str) -> str:
         return str(root / 'config' / filename)
     raise FileNotFoundError(f'config file {filename!r} of package {package!r} not found; '
                             'build the workspace or pass the path as a parameter')
+
+
+def message_class(type_name: str):
+    """The Python class of a ROS message type ``pkg/msg/Type`` (imports its package)."""
+    import importlib
+
+    try:
+        pkg, kind, name = type_name.split('/')
+        return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
+    except (ValueError, ImportError, AttributeError) as exc:
+        raise KeyError(f'unknown message type {type_name!r}: {exc}') from None

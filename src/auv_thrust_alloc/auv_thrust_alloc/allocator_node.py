@@ -30,24 +30,10 @@ from auv_msgs_py import conversions as cv
 from auv_msgs_py.config_io import ConfigError, load_yaml, section
 from auv_msgs_py.contract import THRUSTER_NAMES
 from auv_msgs_py.node_runtime import RejectionLog, run_node, StartupError
-from auv_msgs_py.params import declare, ParamSpec, values
+from auv_msgs_py.params import declare, values
 from auv_msgs_py.qos import qos_for
 from auv_msgs_py.shared import default_config_path
-from auv_thrust_alloc.allocation import ThrustAllocator, ThrusterConfig
-
-PARAMS = (
-    ParamSpec('vehicle_file', '', 'vehicle YAML with the thruster geometry '
-              '(empty: share/auv_thrust_alloc/config/vehicle.yaml)', read_only=True),
-    ParamSpec('saturation', 'priority', 'clip | scale (direction-preserving) | priority '
-              '(moments first, MODEL_SPEC 4.4)', read_only=True),
-    ParamSpec('enabled', [True] * 5, 'thrusters in service, in setpoint order; a disabled '
-              'thruster is held at 0 N and the status reports degraded authority',
-              read_only=True),
-    ParamSpec('auto_arm', False, 'arm at start-up (simulation); a vehicle arms via ~/arm',
-              read_only=True),
-    ParamSpec('wrench_timeout', 0.5, 'a wrench older than this gives zero thrust [s, ROS time]',
-              (1e-3, 60.0)),
-)
+from auv_thrust_alloc.node_config import allocator_from_params, PARAMS, status_fields
 
 
 class AllocatorNode(Node):
@@ -61,9 +47,7 @@ class AllocatorNode(Node):
         path = cfg['vehicle_file'] or default_config_path('auv_thrust_alloc', 'vehicle.yaml')
         try:
             thr = section(load_yaml(path), 'thrusters', path)
-            geometry = {k: thr[k] for k in ('l_y', 'l_z', 't_min', 't_max') if k in thr}
-            self.allocator = ThrustAllocator(ThrusterConfig(
-                **geometry, mode=cfg['saturation'], enabled=tuple(cfg['enabled'])))
+            self.allocator = allocator_from_params(cfg, thr)
         except (ConfigError, ValueError, TypeError) as exc:
             raise StartupError(f'allocator: {exc}') from None
         self.cfg = cfg
@@ -123,19 +107,8 @@ class AllocatorNode(Node):
 
     def publish(self, ns: int, thrust: np.ndarray, result) -> None:
         self.pub_setpoint.publish(cv.thrust_to_msg(ns, thrust, THRUSTER_NAMES))
-        nan5 = np.full(5, np.nan)
-        self.pub_status.publish(cv.status_to_msg({
-            'stamp': ns * 1e-9,
-            'thrust': thrust,
-            'tau_requested': nan5 if result is None else result.tau_requested,
-            'tau_achieved': self.allocator.matrix @ thrust,
-            'shortfall': nan5 if result is None else result.shortfall,
-            'saturated': np.zeros(5) if result is None else result.saturated.astype(float),
-            'scale': 1.0 if result is None else result.scale,
-            'armed': float(self.armed),
-            'stale': float(self.stale),
-            'degraded': float(not all(self.cfg['enabled'])),
-        }))
+        self.pub_status.publish(cv.status_to_msg(status_fields(
+            ns, thrust, result, self.allocator, self.armed, self.stale)))
 
     def watchdog(self) -> None:
         """Zero thrust once the wrench input is older than ``wrench_timeout``."""

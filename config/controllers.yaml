@@ -1,0 +1,19 @@
+# Controller combinations: guidance (outer loop) + velocity controller (inner loop).
+# Names used by `make run CONTROLLER=...` and the scenario runner. Guidance profiles are
+# those of auv_guidance_mpc.mpc.PROFILES (paper | improved | pso | qp); any other key under
+# `guidance` overrides an MpcConfig / PsoConfig field.
+pd_pd:                      # paper baseline: position PD -> velocity PD, no model
+  guidance: {method: pd}
+  velocity: {law: pd}
+mpc_pso_smc:                # paper baseline: MPC by standard PSO + linear SMC
+  guidance: {method: mpc, profile: pso}
+  velocity: {law: smc}
+mpc_apso_ntsmc:             # the paper's method: MPC by APSO + NTSMC with RBF compensator
+  guidance: {method: mpc, profile: paper}
+  velocity: {law: ntsmc, rbf: true}
+mpc_qp_ntsmc:               # exact QP guidance (global optimum of the frozen-J MPC)
+  guidance: {method: mpc, profile: qp}
+  velocity: {law: ntsmc, rbf: true}
+mpc_apso_ntsmc_improved:    # warm start, velocity clamp, nonlinear (rollout) prediction
+  guidance: {method: mpc, profile: improved, prediction: rollout}
+  velocity: {law: ntsmc, rbf: true}

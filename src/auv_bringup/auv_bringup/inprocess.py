@@ -1,0 +1,166 @@
+"""In-process runner: the same library objects as the node graph, wired without DDS.
+
+Each step does exactly what the lockstep graph does, in the same order and through the same
+message conversions (the odometry a controller sees went through a quaternion, as on the
+bus), so a scenario gives the same numbers in both modes (tested to 1e-9):
+
+1. the plant state at ``t_n`` becomes an ``Odometry`` message and is read back;
+2. the disturbance model is sampled at ``t_n``;
+3. :class:`~auv_guidance_mpc.core.GuidanceCore` answers the odometry;
+4. :class:`~auv_velocity_ntsmc.core.VelocityCore` answers (command, odometry);
+5. the allocator turns the wrench into thrusts; the plant clips them to the thruster limits
+   and integrates one step with the current and wrench of ``t_n``.
+
+Every message the graph would publish is written to a rosbag2 MCAP bag (log time = stamp),
+so the offline analysis is the same for both modes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+import pathlib
+import time
+from typing import Any
+
+import numpy as np
+from rclpy.serialization import serialize_message
+from std_msgs.msg import Bool, String
+
+from auv_bringup.bag_writer import BagWriter
+from auv_dynamics.disturbance import make_disturbance
+from auv_dynamics.disturbance_config import PARAMS as DIST_PARAMS
+from auv_dynamics.disturbance_config import spec_from_params
+from auv_dynamics.params import load_vehicle_file
+from auv_dynamics.plant import Plant
+from auv_dynamics.plant_config import PARAMS as PLANT_PARAMS
+from auv_guidance_mpc.core import GuidanceCore
+from auv_guidance_mpc.node_config import PARAMS as GUIDANCE_PARAMS
+from auv_guidance_mpc.node_config import settings_from_params as guidance_settings
+from auv_msgs_py import conversions as cv
+from auv_msgs_py.contract import RECORDED_TOPICS, TOPICS
+from auv_msgs_py.params import ParamSpec
+from auv_msgs_py.shared import default_config_path
+from auv_thrust_alloc.allocation import allocation_matrix
+from auv_thrust_alloc.node_config import allocator_from_params, status_fields, thruster_config
+from auv_thrust_alloc.node_config import PARAMS as ALLOC_PARAMS
+from auv_velocity_ntsmc.core import VelocityCore
+from auv_velocity_ntsmc.node_config import PARAMS as VELOCITY_PARAMS
+from auv_velocity_ntsmc.node_config import settings_from_params as velocity_settings
+
+__all__ = ['InProcessRun', 'run_inprocess', 'with_defaults']
+
+
+def with_defaults(specs: tuple[ParamSpec, ...], overrides: dict[str, Any]) -> dict[str, Any]:
+    """Parameter values as a node would hold them: spec defaults overlaid with overrides."""
+    names = {s.name for s in specs}
+    unknown = sorted(set(overrides) - names)
+    if unknown:
+        raise ValueError(f'unknown parameter(s) {unknown}')
+    return {**{s.name: s.default for s in specs}, **overrides}
+
+
+@dataclass
+class InProcessRun:
+    """Outcome of an in-process run."""
+
+    bag: pathlib.Path | None
+    steps: int
+    wall_s: float
+    t: np.ndarray
+    eta: np.ndarray
+    nu: np.ndarray
+
+
+def run_inprocess(params: dict[str, dict[str, Any]], bag: str | pathlib.Path | None,
+                  manifest: str | None = None,
+                  progress: Callable[[float], None] | None = None) -> InProcessRun:
+    """Run the cascade for ``params`` (per node, as :func:`scenario.node_parameters` gives).
+
+    Parameters
+    ----------
+    params : dict
+        ``{'plant': {...}, 'disturbance': {...}, 'guidance': {...},
+        'velocity_controller': {...}, 'allocator': {...}}`` ROS parameter values.
+    bag : path or None
+        Bag directory to write (None: record nothing, e.g. for benchmarks).
+    manifest : str, optional
+        JSON text written as ``/auv/run_manifest``.
+    progress : callable, optional
+        Called with the fraction done (0..1) every simulated second.
+    """
+    plant_cfg = with_defaults(PLANT_PARAMS, params['plant'])
+    vehicle_file = plant_cfg['vehicle_file'] or default_config_path('auv_dynamics',
+                                                                    'vehicle.yaml')
+    truth, thrusters = load_vehicle_file(vehicle_file)
+    geometry = thruster_config(thrusters)
+    plant = Plant(truth, dt=plant_cfg['dt'], substeps=plant_cfg['substeps'],
+                  eta0=plant_cfg['initial_pose'], nu0=plant_cfg['initial_velocity'])
+    B = allocation_matrix(geometry.l_y, geometry.l_z)
+    t_lo, t_hi = np.asarray(geometry.t_min), np.asarray(geometry.t_max)
+    disturbance = make_disturbance(spec_from_params(with_defaults(DIST_PARAMS,
+                                                                  params['disturbance'])))
+    guidance = GuidanceCore(guidance_settings(with_defaults(GUIDANCE_PARAMS,
+                                                            params['guidance'])))
+    velocity = VelocityCore(velocity_settings(
+        with_defaults(VELOCITY_PARAMS, params['velocity_controller']), vehicle_file))
+    alloc_cfg = with_defaults(ALLOC_PARAMS, params.get('allocator', {}))
+    allocator = allocator_from_params(alloc_cfg, thrusters)
+    armed = bool(alloc_cfg['auto_arm'])
+
+    dt_ns = int(round(plant_cfg['dt'] * 1e9))
+    steps = int(round(plant_cfg['duration'] / plant_cfg['dt']))
+    writer = None if bag is None else BagWriter(bag)
+    if writer is not None:
+        for name in RECORDED_TOPICS:
+            if name != '/clock':
+                writer.add_topic(name, TOPICS[name].type)
+        if manifest is not None:
+            writer.write('/auv/run_manifest', 0, serialize_message(String(data=manifest)))
+        writer.write('/auv/armed', 0, serialize_message(Bool(data=armed)))
+
+    def record(topic: str, ns: int, msg) -> None:
+        if writer is not None:
+            writer.write(topic, ns, serialize_message(msg))
+
+    t_log, eta_log, nu_log = [], [], []
+    wall0 = time.perf_counter()
+    try:
+        for n in range(steps + 1):
+            ns = n * dt_ns
+            state = plant.state
+            odom = cv.odometry_to_msg(ns, state.eta, state.nu)
+            record('/auv/odometry', ns, odom)
+            _, eta, nu = cv.odometry_from_msg(odom)
+            t_log.append(ns * 1e-9)
+            eta_log.append(eta)
+            nu_log.append(nu)
+            if n == steps:
+                break
+            sample = disturbance.sample(ns * 1e-9)
+            record('/auv/disturbance/current', ns, cv.current_to_msg(ns, sample.current_ned))
+            record('/auv/disturbance/wrench', ns, cv.wrench_to_msg(ns, sample.wrench))
+            out = guidance.update(ns, eta, nu)
+            record('/auv/cmd_vel', ns, cv.twist_to_msg(ns, out.v_cmd))
+            record('/auv/guidance/reference', ns, cv.odometry_to_msg(
+                ns, out.eta_ref, out.eta_dot_ref, child_frame_id='reference'))
+            record('/auv/guidance/status', ns, cv.status_to_msg(out.status))
+            tau, vstatus = velocity.update(ns, eta, nu, out.v_cmd)
+            record('/auv/wrench_cmd', ns, cv.wrench_to_msg(ns, tau))
+            record('/auv/velocity_controller/status', ns, cv.status_to_msg(vstatus))
+            result = allocator.allocate(tau)
+            thrust = result.thrust if armed else np.zeros(5)
+            record('/auv/thrusters/setpoint', ns, cv.thrust_to_msg(ns, thrust))
+            record('/auv/thrusters/status', ns, cv.status_to_msg(
+                status_fields(ns, thrust, result, allocator, armed, False)))
+            plant.step(B @ np.clip(thrust, t_lo, t_hi), sample.current_ned, sample.wrench)
+            if progress is not None and n % 100 == 0:
+                progress(n / steps)
+    finally:
+        if writer is not None:
+            writer.close()
+    if progress is not None:
+        progress(1.0)
+    return InProcessRun(None if bag is None else pathlib.Path(bag), steps,
+                        time.perf_counter() - wall0, np.array(t_log), np.array(eta_log),
+                        np.array(nu_log))

@@ -1,0 +1,224 @@
+"""Start the whole cascade as separate node processes, run it, stop it cleanly.
+
+Every node is started from the executable ``ros2 run`` would start
+(``<prefix>/lib/<package>/<executable>``, found through the ament index) with a parameter
+file written for the run. Order: recorder, disturbance, allocator, velocity controller,
+guidance, then the plant, which in lockstep mode waits until the recorder is ready and the
+two controllers subscribe before it publishes ``t = 0``. The run ends when the plant exits
+(after ``duration``); the others then get SIGINT (the recorder last, so it closes the bag
+with everything), a bounded wait, and SIGKILL only if they hang.
+
+Every process runs with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` unless the caller set
+another value: DDS traffic stays on this machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass, field
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import time
+from typing import Any
+
+import yaml
+
+__all__ = ['NODES', 'NodeProcess', 'GraphResult', 'launch_graph', 'main']
+
+#: (node name, package, executable) in start order; the plant last.
+NODES = (
+    ('recorder', 'auv_bringup', 'recorder'),
+    ('disturbance', 'auv_dynamics', 'disturbance'),
+    ('allocator', 'auv_thrust_alloc', 'allocator'),
+    ('velocity_controller', 'auv_velocity_ntsmc', 'velocity_controller'),
+    ('guidance', 'auv_guidance_mpc', 'guidance'),
+    ('plant', 'auv_dynamics', 'plant'),
+)
+
+
+def executable_path(package: str, executable: str) -> pathlib.Path:
+    """``<prefix>/lib/<package>/<executable>``: the file ``ros2 run`` starts."""
+    from ament_index_python.packages import get_package_prefix
+
+    path = pathlib.Path(get_package_prefix(package)) / 'lib' / package / executable
+    if not os.access(path, os.X_OK):
+        raise FileNotFoundError(f'{path} is not an executable: run `make setup`')
+    return path
+
+
+@dataclass
+class NodeProcess:
+    """A started node."""
+
+    name: str
+    proc: subprocess.Popen
+    log: pathlib.Path
+
+    def stop(self, timeout: float) -> int:
+        """SIGINT, bounded wait, SIGKILL; returns the exit code."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(timeout)
+        return self.proc.returncode
+
+
+@dataclass
+class GraphResult:
+    """Exit codes and timing of a graph run."""
+
+    ok: bool
+    wall_s: float
+    exit_codes: dict[str, int]
+    logs: dict[str, str] = field(default_factory=dict)
+    message: str = ''
+
+
+def _env(domain_id: int | None) -> dict[str, str]:
+    env = dict(os.environ)
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    env['PYTHONUNBUFFERED'] = '1'
+    if domain_id is not None:
+        env['ROS_DOMAIN_ID'] = str(domain_id)
+    return env
+
+
+def write_param_files(params: dict[str, dict[str, Any]], directory: pathlib.Path
+                      ) -> dict[str, pathlib.Path]:
+    """One ROS parameter file per node (``<node>: ros__parameters: ...``)."""
+    directory.mkdir(parents=True, exist_ok=True)
+    out = {}
+    for node, values in params.items():
+        path = directory / f'{node}.yaml'
+        path.write_text(yaml.safe_dump({node: {'ros__parameters': values}}, sort_keys=True))
+        out[node] = path
+    return out
+
+
+def graph_parameters(params: dict[str, dict[str, Any]], bag: pathlib.Path | None,
+                     manifest: pathlib.Path | None, mode: str) -> dict[str, dict[str, Any]]:
+    """Add what the launcher owns to the per-node parameters: sim time and lockstep wiring."""
+    sim = mode == 'lockstep'
+    out = {name: dict(values) for name, values in params.items()}
+    for name in ('disturbance', 'allocator', 'velocity_controller', 'guidance'):
+        out.setdefault(name, {})['use_sim_time'] = sim
+    out['disturbance']['mode'] = 'lockstep' if sim else 'realtime'
+    plant = out.setdefault('plant', {})
+    plant['mode'] = mode
+    plant['lockstep.wait_subscribers'] = 2 + (bag is not None)
+    plant['lockstep.wait_for_recorder'] = bag is not None
+    plant['lockstep.expect_disturbance'] = True
+    if bag is not None:
+        out['recorder'] = {'output': str(bag), 'use_sim_time': sim,
+                           'manifest_file': '' if manifest is None else str(manifest)}
+    return out
+
+
+def launch_graph(params: dict[str, dict[str, Any]], run_dir: str | pathlib.Path,
+                 bag: str | pathlib.Path | None = None, manifest: str | pathlib.Path | None = None,
+                 mode: str = 'lockstep', domain_id: int | None = None,
+                 timeout: float = 3600.0, progress=None) -> GraphResult:
+    """Run the graph until the plant finishes.
+
+    Parameters
+    ----------
+    params : dict
+        Per-node parameter values (``scenario.node_parameters``).
+    run_dir : path
+        Where the parameter files and the node logs go.
+    bag : path, optional
+        Bag directory for the recorder (None: no recorder).
+    mode : str
+        ``'lockstep'`` (plant owns /clock, deterministic) or ``'realtime'`` (wall clock).
+    domain_id : int, optional
+        ``ROS_DOMAIN_ID`` for every process (default: the caller's).
+    timeout : float
+        Wall-clock limit of the run [s]; the graph is stopped when it is exceeded.
+    progress : callable, optional
+        Called with the elapsed wall time [s] about every second while the plant runs.
+    """
+    if mode not in ('lockstep', 'realtime'):
+        raise ValueError(f"mode: expected 'lockstep' or 'realtime', got {mode!r}")
+    run_dir = pathlib.Path(run_dir)
+    bag = None if bag is None else pathlib.Path(bag)
+    full = graph_parameters(params, bag, None if manifest is None else pathlib.Path(manifest),
+                            mode)
+    files = write_param_files(full, run_dir / 'params')
+    (run_dir / 'logs').mkdir(parents=True, exist_ok=True)
+    env = _env(domain_id)
+    started: list[NodeProcess] = []
+    t0 = time.monotonic()
+    try:
+        for name, package, exe in NODES:
+            if name not in full:
+                continue
+            log = run_dir / 'logs' / f'{name}.log'
+            cmd = [str(executable_path(package, exe)), '--ros-args', '--params-file',
+                   str(files[name])]
+            with open(log, 'w') as out:
+                proc = subprocess.Popen(cmd, env=env, stdout=out, stderr=subprocess.STDOUT,
+                                        start_new_session=True)
+            started.append(NodeProcess(name, proc, log))
+        plant = started[-1]
+        last_report = t0
+        message = ''
+        while plant.proc.poll() is None:
+            crashed = [n.name for n in started[:-1] if n.proc.poll() is not None]
+            if crashed:
+                message = f'node(s) {crashed} exited during the run'
+                break
+            if time.monotonic() - t0 > timeout:
+                message = f'run exceeded the {timeout:.0f} s wall-clock limit'
+                break
+            if progress is not None and time.monotonic() - last_report > 1.0:
+                progress(time.monotonic() - t0)
+                last_report = time.monotonic()
+            time.sleep(0.05)
+        time.sleep(0.5)        # let the last messages reach the recorder
+    finally:
+        codes = {}
+        for node in reversed(started):      # plant first, recorder last
+            codes[node.name] = node.stop(timeout=15.0)
+    wall = time.monotonic() - t0
+    ok = not message and codes.get('plant') == 0 and all(
+        c in (0, -signal.SIGINT, 130) for c in codes.values())
+    if not message and not ok:
+        message = f'exit codes {codes}'
+    return GraphResult(ok, wall, codes, {n.name: str(n.log) for n in started}, message)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``launch_graph --scenario NAME [--controller NAME] [--mode lockstep|realtime]``:
+    start the graph for a scenario (no analysis; ``make run`` does the full job)."""
+    from auv_bringup.scenario import load_controller, load_scenario, node_parameters
+    from auv_msgs_py.config_io import ConfigError
+
+    parser = argparse.ArgumentParser(prog='launch_graph', description=main.__doc__)
+    parser.add_argument('--scenario', default='case1_wave')
+    parser.add_argument('--controller', default='mpc_apso_ntsmc')
+    parser.add_argument('--mode', default='lockstep', choices=('lockstep', 'realtime'))
+    parser.add_argument('--run-dir', default=None)
+    parser.add_argument('--bag', default=None)
+    args = parser.parse_args(argv)
+    try:
+        scenario = load_scenario(args.scenario)
+        params = node_parameters(scenario, load_controller(args.controller), args.mode)
+    except ConfigError as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        return 2
+    run_dir = pathlib.Path(args.run_dir or f'log/launch_{int(time.time())}')
+    result = launch_graph(params, run_dir, args.bag, mode=args.mode,
+                          progress=lambda s: print(f'  running {s:5.0f} s', flush=True))
+    print(('ok' if result.ok else f'failed: {result.message}') + f' in {result.wall_s:.1f} s; '
+          f'logs in {run_dir / "logs"}')
+    return 0 if result.ok else 1
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

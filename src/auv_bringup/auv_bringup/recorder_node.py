@@ -1,0 +1,122 @@
+"""``recorder`` node: writes every graph topic, as serialized CDR, to a rosbag2 MCAP bag.
+
+Subscriptions are ``raw=True``: messages are never deserialized, so the recorder costs
+little and stores exactly the bytes that were on the wire. The log time of a message is the
+node's clock at reception (sim time in lockstep runs). The run manifest (JSON) is written
+into the bag as ``/auv/run_manifest`` (``std_msgs/String``) at start.
+
+Readiness: once every recorded topic has a publisher (and ``settle_time`` has passed for the
+endpoints to match) the node latches ``/auv/recorder/ready = true``; the lockstep plant waits
+for it, so nothing published in the run is missed.
+
+Shutdown: on SIGINT/SIGTERM the bag is closed (MCAP summary + ``metadata.yaml``) and holds
+every message received until then. After SIGKILL the MCAP file is readable by a streaming
+reader up to the last flushed chunk (see :mod:`auv_bringup.bag_writer`).
+"""
+
+from __future__ import annotations
+
+import json
+import pathlib
+import sys
+import time
+
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.serialization import serialize_message
+from std_msgs.msg import Bool, String
+
+from auv_bringup.bag_writer import BagWriter
+from auv_msgs_py.contract import RECORDED_TOPICS, topic
+from auv_msgs_py.node_runtime import run_node, StartupError
+from auv_msgs_py.params import declare, ParamSpec, values
+from auv_msgs_py.qos import qos_for
+from auv_msgs_py.shared import message_class
+
+PARAMS = (
+    ParamSpec('output', '', 'bag directory to create (required; must not exist)',
+              read_only=True),
+    ParamSpec('topics', list(RECORDED_TOPICS), 'topics to record (contract names)',
+              read_only=True),
+    ParamSpec('wait_for', [''], 'topics that must have a publisher before ready is latched '
+              "(default [''] = every recorded topic but the manifest)", read_only=True),
+    ParamSpec('manifest_file', '', 'JSON file written into the bag as /auv/run_manifest',
+              read_only=True),
+    ParamSpec('settle_time', 0.5, 'wall time between finding the publishers and ready [s]',
+              (0.0, 30.0), read_only=True),
+    ParamSpec('chunk_size', 65536, 'MCAP chunk size: the crash-loss window [bytes]',
+              (1024, 64 * 1024 * 1024), read_only=True),
+)
+
+
+class RecorderNode(Node):
+    """Thin ROS wrapper of :class:`auv_bringup.bag_writer.BagWriter`."""
+
+    def __init__(self) -> None:
+        super().__init__('recorder')
+        declare(self, PARAMS)
+        cfg = values(self, PARAMS)
+        if not cfg['output']:
+            raise StartupError('output: the bag directory parameter is required')
+        try:
+            names = [topic(n).name for n in cfg['topics']]
+            self.writer = BagWriter(cfg['output'], chunk_size=cfg['chunk_size'])
+        except (KeyError, FileExistsError, OSError, ValueError) as exc:
+            raise StartupError(f'recorder: {exc}') from None
+        self.cfg = cfg
+        for name in names:
+            info = topic(name)
+            self.writer.add_topic(name, info.type)
+            if name == '/auv/run_manifest':
+                continue
+            self.create_subscription(message_class(info.type), name,
+                                     self._callback(name), qos_for(name), raw=True)
+        if cfg['manifest_file'] and '/auv/run_manifest' in names:
+            text = pathlib.Path(cfg['manifest_file']).read_text()
+            json.loads(text)  # refuse a malformed manifest early
+            self.writer.write('/auv/run_manifest', 0, serialize_message(String(data=text)))
+        wait = [n for n in cfg['wait_for'] if n] or [n for n in names
+                                                    if n != '/auv/run_manifest']
+        self.wait_for = wait
+        self.found_at: float | None = None
+        self.pub_ready = self.create_publisher(Bool, '/auv/recorder/ready',
+                                               qos_for('/auv/recorder/ready'))
+        self.ready = False
+        self.create_timer(0.05, self.check_ready, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(f'recording {len(names)} topics to {cfg["output"]}')
+
+    def _callback(self, name: str):
+        def on_message(data: bytes) -> None:
+            self.writer.write(name, self.get_clock().now().nanoseconds, data)
+        return on_message
+
+    def check_ready(self) -> None:
+        if self.ready:
+            return
+        missing = [n for n in self.wait_for if self.count_publishers(n) == 0]
+        if missing:
+            self.found_at = None
+            return
+        if self.found_at is None:
+            self.found_at = time.monotonic()
+        if time.monotonic() - self.found_at >= self.cfg['settle_time']:
+            self.ready = True
+            self.pub_ready.publish(Bool(data=True))
+            self.get_logger().info('ready: a publisher found for every recorded topic')
+
+    def close(self) -> None:
+        """Finalise the bag (called on shutdown by :func:`run_node`)."""
+        if not self.writer.closed:
+            self.writer.close()
+            # The ROS context may be shut down already (SIGINT): print, do not log to rosout.
+            print(f'[recorder] bag closed: {self.writer.message_count} messages in '
+                  f'{self.cfg["output"]}', file=sys.stderr, flush=True)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``ros2 run auv_bringup recorder``."""
+    return run_node(RecorderNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,150 @@
+"""The guidance loop as the node runs it, without ROS: one call per odometry sample.
+
+:class:`GuidanceCore` is what the ``guidance`` node and the in-process runner both call, so
+the two produce the same numbers. Per odometry sample at stamp ``t_n``:
+
+* ``method='mpc'``: the MPC is solved when ``t_n`` is at least ``Ts`` after the last solve
+  (``t_n = 0`` solves), otherwise the held command is returned again (zero-order hold,
+  spec 5.9);
+* ``method='pd'``: the PD outer loop of spec 8.1 runs at every sample.
+
+Times are integer nanoseconds so that "every Ts" is exact on a 0.01 s grid.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .mpc import MpcGuidance, profile_config, PROFILES
+from .pd_outer import PdOuterConfig, PdOuterLoop
+from .trajectories import make_trajectory, Trajectory
+
+__all__ = ['GuidanceSettings', 'GuidanceOutput', 'GuidanceCore', 'STATUS_FIELDS']
+
+#: Labelled fields of the guidance status message, in order.
+STATUS_FIELDS = ('stamp', 'cost', 'iterations', 'n_evaluations', 'solve_time_s',
+                 'constraint_violation', 'success', 'qp_cost', 'gap', 'solved', 'stale')
+
+
+@dataclass(frozen=True)
+class GuidanceSettings:
+    """Everything that defines a guidance loop.
+
+    Attributes
+    ----------
+    method : str
+        ``'mpc'`` or ``'pd'``.
+    profile : str
+        MPC profile (:data:`auv_guidance_mpc.mpc.PROFILES`).
+    overrides : mapping
+        MpcConfig / PsoConfig field overrides (e.g. ``{'prediction': 'rollout', 'Ts': 0.1}``).
+    seed : int
+        Seed of the swarm's generator.
+    trajectory : mapping
+        Reference spec for :func:`make_trajectory`.
+    pd : PdOuterConfig
+        Gains of the PD outer loop.
+    """
+
+    method: str = 'mpc'
+    profile: str = 'paper'
+    overrides: Mapping[str, Any] = field(default_factory=dict)
+    seed: int = 0
+    trajectory: Mapping[str, Any] = field(default_factory=lambda: {'kind': 'case1'})
+    pd: PdOuterConfig = field(default_factory=PdOuterConfig)
+
+    def __post_init__(self) -> None:
+        if self.method not in ('mpc', 'pd'):
+            raise ValueError(f"method: expected 'mpc' or 'pd', got {self.method!r}")
+        if self.method == 'mpc' and self.profile not in PROFILES:
+            raise ValueError(f'profile: expected one of {tuple(PROFILES)}, got {self.profile!r}')
+        if int(self.seed) != self.seed or self.seed < 0:
+            raise ValueError(f'seed: expected an integer >= 0, got {self.seed!r}')
+
+
+@dataclass(frozen=True)
+class GuidanceOutput:
+    """What the node publishes for one odometry sample.
+
+    Attributes
+    ----------
+    v_cmd : ndarray, shape (5,)
+        Desired body velocity [m/s, rad/s].
+    eta_ref, eta_dot_ref : ndarray, shape (5,)
+        Reference pose [m, rad] and its rate [m/s, rad/s] at the sample time.
+    status : dict
+        :data:`STATUS_FIELDS` -> float.
+    """
+
+    v_cmd: NDArray[np.float64]
+    eta_ref: NDArray[np.float64]
+    eta_dot_ref: NDArray[np.float64]
+    status: dict[str, float]
+
+
+class GuidanceCore:
+    """Guidance loop with held command, driven by odometry stamps.
+
+    Parameters
+    ----------
+    settings : GuidanceSettings
+    """
+
+    def __init__(self, settings: GuidanceSettings) -> None:
+        self.settings = settings
+        self.reference: Trajectory = make_trajectory(dict(settings.trajectory))
+        if settings.method == 'mpc':
+            mpc_cfg, pso_cfg = profile_config(settings.profile, **dict(settings.overrides))
+            rng = np.random.default_rng(settings.seed)
+            self.mpc: MpcGuidance | None = MpcGuidance(mpc_cfg, pso_cfg, rng)
+            self.period_ns = int(round(mpc_cfg.Ts * 1e9))
+            self.pd: PdOuterLoop | None = None
+        else:
+            self.mpc = None
+            self.pd = PdOuterLoop(settings.pd)
+            self.period_ns = 0
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the held command and the solver state."""
+        self._last_solve_ns: int | None = None
+        self._held = np.zeros(5)
+        self._last_status = dict.fromkeys(STATUS_FIELDS, float('nan'))
+        if self.mpc is not None:
+            self.mpc.reset()
+
+    def update(self, ns: int, eta: NDArray[np.float64],
+               nu: NDArray[np.float64]) -> GuidanceOutput:
+        """Command for the odometry sample at ``ns`` [ns] with pose ``eta`` and velocity ``nu``.
+
+        Raises
+        ------
+        ValueError
+            From the guidance law for non-finite or out-of-range input (the node turns it
+            into its safe output).
+        """
+        t = ns * 1e-9
+        eta_ref = np.asarray(self.reference.eta(t), dtype=float)
+        eta_dot_ref = np.asarray(self.reference.eta_dot(t), dtype=float)
+        status = dict(self._last_status)
+        status.update(stamp=t, solved=0.0, stale=0.0)
+        if self.pd is not None:
+            self._held = self.pd.step(t, eta, nu, self.reference)
+            status.update(solved=1.0, success=1.0)
+        elif self._last_solve_ns is None or ns - self._last_solve_ns >= self.period_ns:
+            res = self.mpc.step(t, eta, nu, self.reference)
+            self._held = np.asarray(res.v_cmd, dtype=float)
+            self._last_solve_ns = ns
+            status.update(cost=res.cost, iterations=float(res.iterations),
+                          n_evaluations=float(res.n_evaluations),
+                          solve_time_s=res.solve_time_s,
+                          constraint_violation=res.constraint_violation,
+                          success=float(res.success), qp_cost=res.qp_cost, gap=res.gap,
+                          solved=1.0)
+            self._last_status = {**status, 'solved': 0.0}
+        return GuidanceOutput(self._held.copy(), eta_ref, eta_dot_ref, status)

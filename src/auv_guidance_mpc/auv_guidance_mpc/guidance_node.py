@@ -1,0 +1,122 @@
+"""``guidance`` node: MPC (APSO / PSO / exact QP) or PD outer loop -> desired body velocity.
+
+Subscribes
+    ``/auv/odometry`` (``nav_msgs/Odometry``).
+Publishes, for every odometry sample, stamped with the sample's stamp
+    ``/auv/cmd_vel`` (``TwistStamped``, ``base_link_frd``): the desired velocity
+    ``v_d = v(k-1) + dv*(k|k)``, solved every ``Ts`` of ROS time and held in between;
+    ``/auv/guidance/reference`` (``Odometry``: pose = ``eta_d`` in ``odom_ned``; twist =
+    ``eta_dot_d``, linear x/y/z and angular y/z = theta_dot, psi_dot, child frame
+    ``reference``);
+    ``/auv/guidance/status`` (labelled ``Float64MultiArray``, fields
+    :data:`auv_guidance_mpc.core.STATUS_FIELDS`).
+
+Safe output: a malformed odometry message (NaN, wrong frame, roll) is rejected and the last
+command stays; a sample the guidance law refuses (e.g. pitch beyond the model) gives a zero
+velocity command and ``success = 0``; no valid odometry for ``odom_timeout`` seconds of ROS
+time gives a zero command and ``stale = 1`` until odometry resumes.
+"""
+
+from __future__ import annotations
+
+from geometry_msgs.msg import TwistStamped
+from nav_msgs.msg import Odometry
+import numpy as np
+from rclpy.node import Node
+from std_msgs.msg import Float64MultiArray
+
+from auv_guidance_mpc.core import GuidanceCore, STATUS_FIELDS
+from auv_guidance_mpc.node_config import PARAMS, settings_from_params
+from auv_msgs_py import conversions as cv
+from auv_msgs_py.node_runtime import RejectionLog, run_node, StartupError
+from auv_msgs_py.params import declare, values
+from auv_msgs_py.qos import qos_for
+
+
+class GuidanceNode(Node):
+    """Thin ROS wrapper of :class:`auv_guidance_mpc.core.GuidanceCore`."""
+
+    def __init__(self) -> None:
+        super().__init__('guidance')
+        declare(self, PARAMS)
+        self.rejections = RejectionLog(self.get_logger())
+        cfg = values(self, PARAMS)
+        try:
+            self.core = GuidanceCore(settings_from_params(cfg))
+        except (TypeError, ValueError) as exc:
+            raise StartupError(f'guidance: {exc}') from None
+        self.cfg = cfg
+        self.last_ns: int | None = None           # stamp of the last sample answered
+        self.last_valid_clock: int | None = None  # node clock at the last valid odometry
+        self.stale = False
+        self.pub_cmd = self.create_publisher(TwistStamped, '/auv/cmd_vel',
+                                             qos_for('/auv/cmd_vel'))
+        self.pub_ref = self.create_publisher(Odometry, '/auv/guidance/reference',
+                                             qos_for('/auv/guidance/reference'))
+        self.pub_status = self.create_publisher(Float64MultiArray, '/auv/guidance/status',
+                                                qos_for('/auv/guidance/status'))
+        self.create_subscription(Odometry, '/auv/odometry', self.on_odometry,
+                                 qos_for('/auv/odometry'))
+        self.create_timer(0.05, self.watchdog)
+        self.add_on_set_parameters_callback(self.on_set_parameters)
+        self.get_logger().info(f"guidance ready: method={cfg['method']} "
+                               f"profile={cfg['profile']} Ts={cfg['Ts']} s "
+                               f"trajectory={cfg['trajectory.kind']}")
+
+    def on_set_parameters(self, params):
+        from rcl_interfaces.msg import SetParametersResult
+
+        for p in params:
+            if p.name == 'odom_timeout':
+                self.cfg = {**self.cfg, 'odom_timeout': p.value}
+        return SetParametersResult(successful=True)
+
+    def on_odometry(self, msg: Odometry) -> None:
+        try:
+            ns, eta, nu = cv.odometry_from_msg(msg)
+        except cv.MessageError as exc:
+            self.rejections.reject('odometry', exc)
+            return
+        if self.last_ns is not None and ns <= self.last_ns:
+            return                                  # repeated (lockstep re-send) or old
+        self.last_ns = ns
+        self.last_valid_clock = self.get_clock().now().nanoseconds
+        if self.stale:
+            self.stale = False
+            self.get_logger().info('odometry resumed')
+        try:
+            out = self.core.update(ns, eta, nu)
+        except ValueError as exc:
+            self.rejections.reject('sample (zero command)', exc)
+            self.publish_safe(ns, success=0.0)
+            return
+        self.pub_cmd.publish(cv.twist_to_msg(ns, out.v_cmd))
+        self.pub_ref.publish(cv.odometry_to_msg(ns, out.eta_ref, out.eta_dot_ref,
+                                                child_frame_id='reference'))
+        self.pub_status.publish(cv.status_to_msg(out.status))
+
+    def publish_safe(self, ns: int, success: float = 1.0) -> None:
+        """Zero velocity command (the documented safe output) with a status saying why."""
+        self.pub_cmd.publish(cv.twist_to_msg(ns, np.zeros(5)))
+        status = dict.fromkeys(STATUS_FIELDS, float('nan'))
+        status.update(stamp=ns * 1e-9, solved=0.0, success=success, stale=float(self.stale))
+        self.pub_status.publish(cv.status_to_msg(status))
+
+    def watchdog(self) -> None:
+        if self.last_valid_clock is None or self.stale:
+            return
+        now = self.get_clock().now().nanoseconds
+        if now - self.last_valid_clock > self.cfg['odom_timeout'] * 1e9:
+            self.stale = True
+            self.get_logger().warning(
+                f"no valid odometry for {self.cfg['odom_timeout']} s: zero velocity command")
+            self.publish_safe(now)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``ros2 run auv_guidance_mpc guidance``."""
+    return run_node(GuidanceNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

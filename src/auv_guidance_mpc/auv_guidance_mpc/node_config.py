@@ -1,0 +1,61 @@
+"""Parameters of the ``guidance`` node (spec table) and the settings they define.
+
+Pure (no rclpy): the node declares :data:`PARAMS`; the in-process runner builds the same
+:class:`~auv_guidance_mpc.core.GuidanceSettings` from the same table.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from auv_msgs_py.params import ParamSpec
+
+from .core import GuidanceSettings
+from .pd_outer import PdOuterConfig
+
+__all__ = ['PARAMS', 'AXES', 'settings_from_params']
+
+AXES = ('x', 'y', 'z', 'theta', 'psi')
+
+PARAMS = (
+    ParamSpec('method', 'mpc', "'mpc' (MPC guidance) or 'pd' (PD-PD outer loop)",
+              read_only=True),
+    ParamSpec('profile', 'paper', 'MPC profile: paper | improved | pso | qp', read_only=True),
+    ParamSpec('prediction', '', "'' (profile default), 'frozen' (paper) or 'rollout'",
+              read_only=True),
+    ParamSpec('Ts', 1.0, 'MPC sampling time [s] (paper "Ts 100": 1 s, spec 5.8)',
+              (0.01, 10.0), read_only=True),
+    ParamSpec('compute_gap', False, 'also solve the exact QP each step and report the gap',
+              read_only=True),
+    ParamSpec('seed', 0, 'seed of the swarm generator [-]', (0, 2**31 - 1), read_only=True),
+    ParamSpec('trajectory.kind', 'case1', 'reference: case1 | case2 | waypoints',
+              read_only=True),
+    ParamSpec('trajectory.times', [0.0], 'waypoints: times [s]', read_only=True),
+    ParamSpec('trajectory.waypoints', [0.0] * 5,
+              'waypoints: eta per time, 5 values each [m, m, m, rad, rad], concatenated',
+              read_only=True),
+    *(ParamSpec(f'pd.kp.{a}', 1.0, f'PD outer loop: proportional gain on {a} [1/s]',
+                (0.0, 100.0), read_only=True) for a in AXES),
+    *(ParamSpec(f'pd.kd.{a}', 0.2, f'PD outer loop: derivative gain on {a} [-]',
+                (0.0, 100.0), read_only=True) for a in AXES),
+    ParamSpec('odom_timeout', 0.5, 'no valid odometry for this long: zero command [s]',
+              (1e-3, 60.0)),
+)
+
+
+def settings_from_params(cfg: dict) -> GuidanceSettings:
+    """:class:`GuidanceSettings` from the node's parameter values."""
+    overrides = {'Ts': cfg['Ts'], 'compute_gap': cfg['compute_gap']}
+    if cfg['prediction']:
+        overrides['prediction'] = cfg['prediction']
+    trajectory = {'kind': cfg['trajectory.kind']}
+    if cfg['trajectory.kind'] == 'waypoints':
+        wp = np.asarray(cfg['trajectory.waypoints'], dtype=float)
+        if wp.size % 5:
+            raise ValueError(f'trajectory.waypoints: expected 5 values per waypoint, got '
+                             f'{wp.size} values')
+        trajectory.update(times=list(cfg['trajectory.times']), waypoints=wp.reshape(-1, 5))
+    pd = PdOuterConfig(K_P=tuple(cfg[f'pd.kp.{a}'] for a in AXES),
+                       K_D=tuple(cfg[f'pd.kd.{a}'] for a in AXES))
+    return GuidanceSettings(method=cfg['method'], profile=cfg['profile'], overrides=overrides,
+                            seed=cfg['seed'], trajectory=trajectory, pd=pd)

@@ -1,0 +1,157 @@
+"""The velocity loop as the node runs it, without ROS: one call per (command, odometry) pair.
+
+:class:`VelocityCore` is what the ``velocity_controller`` node and the in-process runner both
+call, so the two produce the same numbers. Per sample at stamp ``t_n``: the held guidance
+command passes the prefilter (spec 5.9), the controller law (NTSMC + RBF, linear SMC or PD)
+gives the wrench, with ``dt = t_n - t_{n-1}`` from the stamps (the configured ``dt`` for the
+first sample). A repeated stamp returns the previous output without stepping.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from auv_dynamics.model import VehicleModel
+from auv_dynamics.params import VehicleParams
+
+from .common import CommandPrefilter, TauLimits, VelocityControlResult
+from .ntsmc import NtsmcConfig, NtsmcController
+from .pd_inner import PdConfig, VelocityPdController
+from .rbf import RbfConfig
+from .smc import SmcConfig, SmcController
+
+__all__ = ['VelocitySettings', 'VelocityCore', 'STATUS_FIELDS', 'LAWS']
+
+LAWS = ('ntsmc', 'smc', 'pd')
+
+#: Controller state carried over by :meth:`VelocityCore.retune` (error integral, last
+#: output for the anti-windup, dirty-derivative filter of the PD).
+_STATE_ATTRIBUTES = ('_eps', '_tau_prev', '_x')
+
+#: Labelled fields of the velocity-controller status message (sizes in brackets).
+STATUS_FIELDS = ('stamp', 'error[5]', 's[5]', 'eps[5]', 'disturbance_estimate[5]',
+                 'rbf_weight_norm', 'saturated[5]', 'v_ref[5]', 'stale')
+
+
+@dataclass(frozen=True)
+class VelocitySettings:
+    """Everything that defines a velocity loop.
+
+    Attributes
+    ----------
+    law : str
+        ``'ntsmc'`` (paper), ``'smc'`` (MPC-PSO-SMC baseline) or ``'pd'`` (PD-PD baseline).
+    nominal : VehicleParams
+        The controller's model of the vehicle (with any deliberate mismatch applied).
+    ntsmc, smc, pd : configs
+        Gains of each law (only the one of ``law`` is used).
+    rbf : RbfConfig
+        RBF compensator of the NTSMC (``enabled=False`` turns it off).
+    limits : TauLimits
+        Output box [N, N m], shared by all laws.
+    prefilter_tf : float
+        Time constant of the command prefilter [s]; 0 passes the held command through.
+    dt : float
+        Step assumed for the first sample [s].
+    """
+
+    law: str = 'ntsmc'
+    nominal: VehicleParams = field(default_factory=VehicleParams)
+    ntsmc: NtsmcConfig = field(default_factory=NtsmcConfig)
+    smc: SmcConfig = field(default_factory=SmcConfig)
+    pd: PdConfig = field(default_factory=PdConfig)
+    rbf: RbfConfig = field(default_factory=RbfConfig)
+    limits: TauLimits = field(default_factory=TauLimits)
+    prefilter_tf: float = 0.25
+    dt: float = 0.01
+
+    def __post_init__(self) -> None:
+        if self.law not in LAWS:
+            raise ValueError(f'law: expected one of {LAWS}, got {self.law!r}')
+        if not (np.isfinite(self.prefilter_tf) and self.prefilter_tf >= 0.0):
+            raise ValueError(f'prefilter_tf: expected a time >= 0 s, got {self.prefilter_tf}')
+        if not (np.isfinite(self.dt) and self.dt > 0.0):
+            raise ValueError(f'dt: expected a step > 0 s, got {self.dt}')
+
+
+def build_controller(settings: VelocitySettings):
+    """The controller object of ``settings.law`` with the shared output box."""
+    nominal = VehicleModel(settings.nominal)
+    if settings.law == 'ntsmc':
+        return NtsmcController(replace(settings.ntsmc, limits=settings.limits), nominal,
+                               settings.rbf if settings.rbf.enabled else None)
+    if settings.law == 'smc':
+        return SmcController(replace(settings.smc, limits=settings.limits), nominal)
+    return VelocityPdController(replace(settings.pd, limits=settings.limits))
+
+
+class VelocityCore:
+    """Prefilter + velocity controller driven by stamps.
+
+    Parameters
+    ----------
+    settings : VelocitySettings
+    """
+
+    def __init__(self, settings: VelocitySettings) -> None:
+        self.settings = settings
+        self.controller = build_controller(settings)
+        self.prefilter = CommandPrefilter(settings.prefilter_tf)
+        self.reset()
+
+    def reset(self) -> None:
+        """Zero the controller state, the prefilter and the stamp history."""
+        self.controller.reset()
+        self.prefilter.reset()
+        self._last_ns: int | None = None
+        self._last: tuple[NDArray[np.float64], dict] | None = None
+
+    def retune(self, settings: VelocitySettings) -> None:
+        """Swap in new gains, keeping the controller's state (error integral, RBF weights,
+        derivative filter) and the prefilter.
+
+        Raises
+        ------
+        ValueError
+            The law, the nominal model or the RBF structure differ: those need a restart.
+        """
+        old = self.settings
+        if (settings.law, settings.nominal, settings.rbf.enabled, settings.rbf.n) != (
+                old.law, old.nominal, old.rbf.enabled, old.rbf.n):
+            raise ValueError('retune: law, nominal model and RBF structure are fixed while '
+                             'running')
+        new = build_controller(settings)
+        for name in _STATE_ATTRIBUTES:
+            if hasattr(self.controller, name):
+                setattr(new, name, getattr(self.controller, name))
+        if getattr(self.controller, 'rbf', None) is not None and new.rbf is not None:
+            new.rbf.set_weights(self.controller.rbf.weights)
+        self.controller = new
+        self.settings = settings
+
+    def update(self, ns: int, eta: NDArray[np.float64], nu: NDArray[np.float64],
+               v_cmd: NDArray[np.float64]) -> tuple[NDArray[np.float64], dict]:
+        """Wrench [N, N m] (5,) and labelled status for the sample at ``ns`` [ns].
+
+        Raises
+        ------
+        ValueError
+            Non-finite or wrongly shaped input (the node turns it into a zero wrench).
+        """
+        if self._last_ns is not None and ns == self._last_ns and self._last is not None:
+            return self._last
+        if self._last_ns is not None and ns < self._last_ns:
+            raise ValueError(f'stamp: {ns} ns is older than the last sample {self._last_ns} ns')
+        dt = self.settings.dt if self._last_ns is None else (ns - self._last_ns) * 1e-9
+        v_ref, v_ref_dot = self.prefilter.step(dt, v_cmd)
+        res: VelocityControlResult = self.controller.step(dt, eta, nu, v_ref, v_ref_dot)
+        self._last_ns = ns
+        status = {'stamp': ns * 1e-9, 'error': res.e, 's': res.s, 'eps': res.eps,
+                  'disturbance_estimate': res.disturbance_estimate,
+                  'rbf_weight_norm': res.rbf_weight_norm,
+                  'saturated': res.saturated.astype(float), 'v_ref': v_ref, 'stale': 0.0}
+        self._last = (res.tau, status)
+        return self._last

@@ -1,0 +1,117 @@
+"""Parameters of the ``velocity_controller`` node (spec table) and the settings they define.
+
+Pure (no rclpy): the node declares :data:`PARAMS`; the in-process runner builds the same
+:class:`~auv_velocity_ntsmc.core.VelocitySettings` from the same table. Per-DOF gains are
+named per axis (``ntsmc.delta.surge``), as auv_controllers does.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from auv_dynamics.params import load_vehicle_file
+from auv_msgs_py.params import ParamSpec
+
+from .common import TauLimits
+from .core import LAWS, VelocitySettings
+from .ntsmc import NtsmcConfig
+from .pd_inner import PdConfig
+from .rbf import RbfConfig
+from .smc import SmcConfig
+
+__all__ = ['PARAMS', 'DOFS', 'TUNABLE', 'settings_from_params']
+
+DOFS = ('surge', 'sway', 'heave', 'pitch', 'yaw')
+_UNITS = {'force': ('N', 'N', 'N', 'N m', 'N m'), 'acc': ('m/s^2',) * 3 + ('rad/s^2',) * 2}
+
+
+def _per_dof(prefix: str, defaults, what: str, units, rng=(0.0, 1e4), read_only=False):
+    return tuple(ParamSpec(f'{prefix}.{d}', float(v), f'{what} ({d}) [{u}]', rng, read_only)
+                 for d, v, u in zip(DOFS, defaults, units, strict=True))
+
+
+_NT, _SM, _PD, _RB, _LIM = NtsmcConfig(), SmcConfig(), PdConfig(), RbfConfig(), TauLimits()
+
+PARAMS = (
+    ParamSpec('law', 'ntsmc', 'velocity law: ntsmc (paper) | smc | pd', read_only=True),
+    ParamSpec('vehicle_file', '', 'vehicle YAML of the nominal model (empty: '
+              'share/auv_dynamics/config/vehicle.yaml)', read_only=True),
+    ParamSpec('model_error.added_mass_scale', 1.0,
+              'nominal added mass = true added mass x this [-]', (0.1, 10.0), read_only=True),
+    ParamSpec('model_error.damping_scale', 1.0,
+              'nominal damping = true damping x this [-]', (0.1, 10.0), read_only=True),
+    ParamSpec('prefilter_tf', 0.25, 'time constant of the command prefilter, 0 = off [s]',
+              (0.0, 10.0), read_only=True),
+    ParamSpec('dt', 0.01, 'step assumed for the first sample [s]', (1e-4, 1.0),
+              read_only=True),
+    ParamSpec('input_timeout', 0.5, 'no fresh command/odometry for this long: zero wrench '
+              '[s, ROS time]', (1e-3, 60.0)),
+    *_per_dof('tau_max', _LIM.tau_max, 'output box, upper', _UNITS['force'], (-1e4, 1e4),
+              True),
+    *_per_dof('tau_min', _LIM.tau_min, 'output box, lower', _UNITS['force'], (-1e4, 1e4),
+              True),
+    ParamSpec('ntsmc.alpha', _NT.alpha, 'NTSMC power numerator alpha (odd) [-]', (1, 99),
+              read_only=True),
+    ParamSpec('ntsmc.beta', _NT.beta, 'NTSMC power denominator beta (odd) [-]', (1, 99),
+              read_only=True),
+    *_per_dof('ntsmc.delta', _NT.delta, 'NTSMC surface gain delta', ('1/s',) * 5),
+    *_per_dof('ntsmc.k', _NT.K, 'NTSMC linear reaching gain K', ('1/s',) * 5),
+    *_per_dof('ntsmc.kappa', _NT.kappa, 'NTSMC robust gain kappa', _UNITS['acc']),
+    ParamSpec('ntsmc.gamma', _NT.gamma, 'NTSMC boundary layer of tanh(s/gamma) [m]',
+              (1e-6, 10.0)),
+    *_per_dof('ntsmc.eps_max', _NT.eps_max, 'anti-windup clamp of the error integral',
+              ('m', 'm', 'm', 'rad', 'rad'), (1e-6, 1e3)),
+    *_per_dof('smc.lambda', _SM.Lambda_s, 'SMC surface gain Lambda', ('1/s',) * 5),
+    *_per_dof('smc.k', _SM.K, 'SMC linear reaching gain K', ('1/s',) * 5),
+    *_per_dof('smc.kappa', _SM.kappa, 'SMC robust gain kappa', _UNITS['acc']),
+    ParamSpec('smc.phi', _SM.phi, 'SMC boundary layer of sat(s/phi) [m/s]', (1e-6, 10.0)),
+    *_per_dof('pd.kp', _PD.K_Pv, 'velocity PD proportional gain',
+              ('N s/m',) * 3 + ('N m s/rad',) * 2),
+    *_per_dof('pd.kd', _PD.K_Dv, 'velocity PD derivative gain',
+              ('N s^2/m',) * 3 + ('N m s^2/rad',) * 2),
+    ParamSpec('rbf.enabled', True, 'RBF-NN compensator on (NTSMC only)', read_only=True),
+    ParamSpec('rbf.n', _RB.n, 'RBF hidden neurons [-]', (1, 200), read_only=True),
+    ParamSpec('rbf.sigma_h', _RB.sigma_h, 'RBF Gaussian width (normalised input) [-]',
+              (1e-3, 100.0), read_only=True),
+    ParamSpec('rbf.law', _RB.law, 'RBF weight bound: sigma | projection | both',
+              read_only=True),
+    *_per_dof('rbf.gamma_w', _RB.gamma_w, 'RBF adaptation gain', ('-',) * 5),
+    ParamSpec('rbf.lambda_sigma', _RB.lambda_sigma, 'RBF sigma-modification leakage [1/s]',
+              (0.0, 100.0)),
+)
+
+#: Parameters that may change while the node runs (gains; swapped in after validation).
+TUNABLE = tuple(p.name for p in PARAMS if not p.read_only and p.name != 'input_timeout')
+
+
+def _vec(cfg: dict[str, Any], prefix: str) -> tuple[float, ...]:
+    return tuple(float(cfg[f'{prefix}.{d}']) for d in DOFS)
+
+
+def settings_from_params(cfg: dict[str, Any], vehicle_file: str) -> VelocitySettings:
+    """:class:`VelocitySettings` from the node's parameter values.
+
+    Raises
+    ------
+    ValueError
+        An invalid combination (the message names the parameter).
+    """
+    if cfg['law'] not in LAWS:
+        raise ValueError(f"law: expected one of {LAWS}, got {cfg['law']!r}")
+    truth, _ = load_vehicle_file(vehicle_file)
+    nominal = truth.with_model_error(cfg['model_error.added_mass_scale'],
+                                     cfg['model_error.damping_scale'])
+    limits = TauLimits(tau_max=_vec(cfg, 'tau_max'), tau_min=_vec(cfg, 'tau_min'))
+    return VelocitySettings(
+        law=cfg['law'], nominal=nominal, limits=limits,
+        ntsmc=NtsmcConfig(alpha=cfg['ntsmc.alpha'], beta=cfg['ntsmc.beta'],
+                          delta=_vec(cfg, 'ntsmc.delta'), K=_vec(cfg, 'ntsmc.k'),
+                          kappa=_vec(cfg, 'ntsmc.kappa'), gamma=cfg['ntsmc.gamma'],
+                          eps_max=_vec(cfg, 'ntsmc.eps_max'), limits=limits),
+        smc=SmcConfig(Lambda_s=_vec(cfg, 'smc.lambda'), K=_vec(cfg, 'smc.k'),
+                      kappa=_vec(cfg, 'smc.kappa'), phi=cfg['smc.phi'], limits=limits),
+        pd=PdConfig(K_Pv=_vec(cfg, 'pd.kp'), K_Dv=_vec(cfg, 'pd.kd'), limits=limits),
+        rbf=RbfConfig(n=cfg['rbf.n'], sigma_h=cfg['rbf.sigma_h'], law=cfg['rbf.law'],
+                      gamma_w=_vec(cfg, 'rbf.gamma_w'), lambda_sigma=cfg['rbf.lambda_sigma'],
+                      enabled=bool(cfg['rbf.enabled'])),
+        prefilter_tf=cfg['prefilter_tf'], dt=cfg['dt'])

@@ -1,0 +1,170 @@
+"""``velocity_controller`` node: desired body velocity -> body wrench.
+
+Subscribes
+    ``/auv/cmd_vel`` (``TwistStamped``, ``base_link_frd``) and ``/auv/odometry``.
+Publishes, for every (command, odometry) pair with the same stamp
+    ``/auv/wrench_cmd`` (``WrenchStamped``, ``base_link_frd`` [N, N m]) and
+    ``/auv/velocity_controller/status`` (labelled ``Float64MultiArray``: stamp, velocity
+    error, sliding variable, error integral, RBF disturbance estimate [N, N m], weight norm,
+    saturation flags, filtered reference, stale).
+
+The guidance answers every odometry sample with a command of the same stamp, so pairing by
+stamp makes the loop deterministic (lockstep) and adds no delay (real time).
+
+Gains (``ntsmc.*``, ``smc.*``, ``pd.*``, ``rbf.gamma_w.*``, ``rbf.lambda_sigma``) can be set
+while running: a candidate set is validated first (nothing changes if it is refused) and
+swapped in at the next sample, keeping the controller's state.
+
+Safe output: a malformed message is rejected and the last valid one stays in use; a sample
+the law refuses gives a zero wrench; no fresh command or odometry for ``input_timeout``
+seconds of ROS time gives a zero wrench and ``stale = 1`` until input resumes.
+"""
+
+from __future__ import annotations
+
+from geometry_msgs.msg import TwistStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+import numpy as np
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from std_msgs.msg import Float64MultiArray
+
+from auv_msgs_py import conversions as cv
+from auv_msgs_py.node_runtime import RejectionLog, run_node, StartupError
+from auv_msgs_py.params import declare, values
+from auv_msgs_py.qos import qos_for
+from auv_msgs_py.shared import default_config_path
+from auv_velocity_ntsmc.core import VelocityCore
+from auv_velocity_ntsmc.node_config import PARAMS, settings_from_params, TUNABLE
+
+_KEEP = 20   # unmatched samples kept while waiting for their partner
+
+
+class VelocityControllerNode(Node):
+    """Thin ROS wrapper of :class:`auv_velocity_ntsmc.core.VelocityCore`."""
+
+    def __init__(self) -> None:
+        super().__init__('velocity_controller')
+        declare(self, PARAMS)
+        self.rejections = RejectionLog(self.get_logger())
+        cfg = values(self, PARAMS)
+        self.vehicle_file = cfg['vehicle_file'] or default_config_path('auv_dynamics',
+                                                                       'vehicle.yaml')
+        try:
+            self.core = VelocityCore(settings_from_params(cfg, self.vehicle_file))
+        except (TypeError, ValueError) as exc:
+            raise StartupError(f'velocity_controller: {exc}') from None
+        self.cfg = cfg
+        self.odom: dict[int, tuple] = {}
+        self.cmd: dict[int, np.ndarray] = {}
+        self.last_ns: int | None = None
+        self.last_input_clock: int | None = None
+        self.stale = False
+        self.pending = None                      # validated settings to swap in
+        self.pub_wrench = self.create_publisher(WrenchStamped, '/auv/wrench_cmd',
+                                                qos_for('/auv/wrench_cmd'))
+        self.pub_status = self.create_publisher(
+            Float64MultiArray, '/auv/velocity_controller/status',
+            qos_for('/auv/velocity_controller/status'))
+        self.create_subscription(Odometry, '/auv/odometry', self.on_odometry,
+                                 qos_for('/auv/odometry'))
+        self.create_subscription(TwistStamped, '/auv/cmd_vel', self.on_command,
+                                 qos_for('/auv/cmd_vel'))
+        self.create_timer(0.05, self.watchdog)
+        self.add_on_set_parameters_callback(self.on_set_parameters)
+        self.get_logger().info(f"velocity controller ready: law={cfg['law']} "
+                               f"rbf={cfg['rbf.enabled']} vehicle={self.vehicle_file}")
+
+    # -- parameters -----------------------------------------------------------------------------
+    def on_set_parameters(self, params) -> SetParametersResult:
+        """Validate a candidate gain set without side effects; swap it in on success."""
+        candidate = dict(self.cfg)
+        for p in params:
+            candidate[p.name] = p.value
+        gains_changed = any(p.name in TUNABLE for p in params)
+        if gains_changed:
+            try:
+                settings = settings_from_params(candidate, self.vehicle_file)
+                VelocityCore(settings)           # builds every config: full validation
+            except (TypeError, ValueError) as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+            self.pending = settings
+        self.cfg = candidate
+        return SetParametersResult(successful=True)
+
+    # -- inputs ---------------------------------------------------------------------------------
+    def on_odometry(self, msg: Odometry) -> None:
+        try:
+            ns, eta, nu = cv.odometry_from_msg(msg)
+        except cv.MessageError as exc:
+            self.rejections.reject('odometry', exc)
+            return
+        self.odom[ns] = (eta, nu)
+        self.try_compute(ns)
+
+    def on_command(self, msg: TwistStamped) -> None:
+        try:
+            ns, v_cmd = cv.twist_from_msg(msg)
+        except cv.MessageError as exc:
+            self.rejections.reject('command', exc)
+            return
+        self.cmd[ns] = v_cmd
+        self.try_compute(ns)
+
+    def try_compute(self, ns: int) -> None:
+        if ns not in self.odom or ns not in self.cmd:
+            for store in (self.odom, self.cmd):
+                while len(store) > _KEEP:
+                    store.pop(min(store))
+            return
+        (eta, nu), v_cmd = self.odom.pop(ns), self.cmd.pop(ns)
+        for store in (self.odom, self.cmd):
+            for old in [k for k in store if k < ns]:
+                store.pop(old)
+        if self.last_ns is not None and ns <= self.last_ns:
+            return
+        self.last_ns = ns
+        self.last_input_clock = self.get_clock().now().nanoseconds
+        if self.stale:
+            self.stale = False
+            self.get_logger().info('input resumed')
+        if self.pending is not None:
+            self.core.retune(self.pending)
+            self.pending = None
+            self.get_logger().info('new gains in use')
+        try:
+            tau, status = self.core.update(ns, eta, nu, v_cmd)
+        except ValueError as exc:
+            self.rejections.reject('sample (zero wrench)', exc)
+            self.publish_safe(ns)
+            return
+        self.pub_wrench.publish(cv.wrench_to_msg(ns, tau))
+        self.pub_status.publish(cv.status_to_msg(status))
+
+    def publish_safe(self, ns: int) -> None:
+        """Zero wrench (the documented safe output) and a status saying why."""
+        self.pub_wrench.publish(cv.wrench_to_msg(ns, np.zeros(5)))
+        nan5 = np.full(5, np.nan)
+        self.pub_status.publish(cv.status_to_msg({
+            'stamp': ns * 1e-9, 'error': nan5, 's': nan5, 'eps': nan5,
+            'disturbance_estimate': nan5, 'rbf_weight_norm': float('nan'),
+            'saturated': np.zeros(5), 'v_ref': nan5, 'stale': float(self.stale)}))
+
+    def watchdog(self) -> None:
+        if self.last_input_clock is None or self.stale:
+            return
+        now = self.get_clock().now().nanoseconds
+        if now - self.last_input_clock > self.cfg['input_timeout'] * 1e9:
+            self.stale = True
+            self.get_logger().warning(
+                f"no fresh command/odometry for {self.cfg['input_timeout']} s: zero wrench")
+            self.publish_safe(now)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``ros2 run auv_velocity_ntsmc velocity_controller``."""
+    return run_node(VelocityControllerNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -37,7 +37,7 @@ fi
 
 # colcon build (ament_python). Skipped when no package file changed since the last build.
 build_stamp=install/.build.sha256
-src_hash=$(find src config -type f -o -type l | LC_ALL=C sort | xargs sha256sum 2>/dev/null \
+src_hash=$(find -L src config -type f -not -path "*/__pycache__/*" | LC_ALL=C sort | xargs sha256sum \
            | sha256sum | cut -d' ' -f1)
 if [ ! -f "$build_stamp" ] || [ "$(cat "$build_stamp")" != "$src_hash" ]; then
   echo "[setup] colcon build"

@@ -84,7 +84,8 @@ def test_installed_executables_and_ament_index(pkg):
 LIBRARY_MODULES = sorted(
     f'{p.parent.name}.{p.stem}' for pkg in PACKAGES if pkg != 'auv_msgs_py'
     for p in (ROOT / 'src' / pkg / pkg).glob('*.py')
-    if not p.stem.endswith('_node') and p.stem not in ('__init__', 'launcher', 'recorder_node',
+    # ROS-side tools of auv_bringup (they start processes or serialize with rclpy):
+    if not p.stem.endswith('_node') and p.stem not in ('__init__', 'launcher', 'inprocess',
                                                         'replay', 'run', 'paper', 'bench'))
 
 

@@ -18,6 +18,7 @@ import argparse
 from dataclasses import dataclass, field
 import os
 import pathlib
+import re
 import signal
 import subprocess
 import sys
@@ -78,6 +79,23 @@ class GraphResult:
     exit_codes: dict[str, int]
     logs: dict[str, str] = field(default_factory=dict)
     message: str = ''
+
+
+_PROGRESS = re.compile(rb'progress: t = ([0-9.]+) s of ([0-9.e+]+) s')
+
+
+def _plant_progress(log: pathlib.Path) -> float | None:
+    """Fraction of the run done, from the last progress line of the plant's log."""
+    try:
+        with open(log, 'rb') as f:
+            f.seek(max(0, log.stat().st_size - 4096))
+            hits = _PROGRESS.findall(f.read())
+    except OSError:
+        return None
+    if not hits:
+        return None
+    t, total = map(float, hits[-1])
+    return t / total if total > 0 else None
 
 
 def _env(domain_id: int | None) -> dict[str, str]:
@@ -141,7 +159,8 @@ def launch_graph(params: dict[str, dict[str, Any]], run_dir: str | pathlib.Path,
     timeout : float
         Wall-clock limit of the run [s]; the graph is stopped when it is exceeded.
     progress : callable, optional
-        Called with the elapsed wall time [s] about every second while the plant runs.
+        Called about every second with the fraction of simulated time done (0..1), read
+        from the plant's progress log lines.
     """
     if mode not in ('lockstep', 'realtime'):
         raise ValueError(f"mode: expected 'lockstep' or 'realtime', got {mode!r}")
@@ -177,7 +196,9 @@ def launch_graph(params: dict[str, dict[str, Any]], run_dir: str | pathlib.Path,
                 message = f'run exceeded the {timeout:.0f} s wall-clock limit'
                 break
             if progress is not None and time.monotonic() - last_report > 1.0:
-                progress(time.monotonic() - t0)
+                fraction = _plant_progress(plant.log)
+                if fraction is not None:
+                    progress(fraction)
                 last_report = time.monotonic()
             time.sleep(0.05)
         time.sleep(0.5)        # let the last messages reach the recorder
@@ -214,7 +235,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     run_dir = pathlib.Path(args.run_dir or f'log/launch_{int(time.time())}')
     result = launch_graph(params, run_dir, args.bag, mode=args.mode,
-                          progress=lambda s: print(f'  running {s:5.0f} s', flush=True))
+                          progress=lambda f: print(f'  {100 * f:5.1f} %', flush=True))
     print(('ok' if result.ok else f'failed: {result.message}') + f' in {result.wall_s:.1f} s; '
           f'logs in {run_dir / "logs"}')
     return 0 if result.ok else 1

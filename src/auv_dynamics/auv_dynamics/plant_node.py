@@ -74,6 +74,7 @@ class PlantNode(Node):
         self.t_max = np.asarray(thrusters.t_max)
         self.dt_ns = time_to_ns(cfg['dt'])
         self.step_index = 0
+        self.progress_every = max(1, int(round(5.0 / cfg['dt'])))   # log every 5 s sim time
         self.thrust = np.zeros(5)
         self.thrust_ns: int | None = None           # stamp of the setpoint in use
         self.thrust_wall = -np.inf                  # wall time it arrived (realtime)
@@ -186,6 +187,8 @@ class PlantNode(Node):
             return
         self.advance()
         duration = self.cfg['duration']
+        if self.step_index % self.progress_every == 0:
+            self.get_logger().info(f'progress: t = {self.now_ns * 1e-9:.2f} s of {duration:g} s')
         if duration > 0.0 and self.now_ns >= time_to_ns(duration):
             self.finished = True
             self.publish_state()

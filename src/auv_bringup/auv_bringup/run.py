@@ -1,0 +1,195 @@
+"""``make run``: one scenario, one controller; bag, metrics.json, figures, MAE table.
+
+``python -m auv_bringup.run --scenario case1_wave --controller mpc_apso_ntsmc
+--mode graph|inprocess|realtime [--out DIR]``
+
+* ``graph``: every node its own process over DDS in lockstep (deterministic);
+* ``inprocess``: the same library objects wired in one process (same numbers, faster);
+* ``realtime``: the graph on the wall clock, as with hardware in the loop.
+
+OUT gets ``manifest.json`` (scenario, every node parameter, seed, git commit, package
+versions), ``bag/`` (rosbag2 MCAP), ``metrics.json``, ``figures/*.png``, and for graph runs
+``params/`` and ``logs/``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import datetime as dt
+import importlib.metadata
+import json
+import pathlib
+import platform
+import subprocess
+import sys
+import time
+from typing import Any
+
+from auv_bringup.scenario import (
+    Controller,
+    load_controller,
+    load_scenario,
+    node_parameters,
+    Scenario,
+)
+from auv_msgs_py.config_io import ConfigError
+from auv_msgs_py.shared import repo_root
+
+__all__ = ['main', 'run_one', 'manifest', 'MODES']
+
+MODES = ('graph', 'inprocess', 'realtime')
+_VERSIONED = ('numpy', 'scipy', 'daqp', 'mcap', 'rosbags', 'ros-rclpy', 'matplotlib')
+
+
+def git_commit() -> str:
+    """``<sha>`` of the checkout, with ``-dirty`` when it has uncommitted changes."""
+    root = repo_root()
+    if root is None:
+        return 'unknown'
+    try:
+        sha = subprocess.run(['git', '-C', str(root), 'rev-parse', 'HEAD'], check=True,
+                             capture_output=True, text=True).stdout.strip()
+        dirty = subprocess.run(['git', '-C', str(root), 'status', '--porcelain', '-uno'],
+                               check=True, capture_output=True, text=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return 'unknown'
+    return sha + ('-dirty' if dirty else '')
+
+
+def manifest(scenario: Scenario, controller: Controller, mode: str,
+             params: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """Everything needed to reproduce a run."""
+    versions = {}
+    for name in _VERSIONED:
+        try:
+            versions[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            versions[name] = None
+    return {
+        'scenario': scenario.name, 'controller': controller.name, 'mode': mode,
+        'seed': scenario.seed, 'duration_s': scenario.duration, 'dt_s': scenario.dt,
+        'scenario_spec': {k: v for k, v in dataclasses.asdict(scenario).items()},
+        'controller_spec': dataclasses.asdict(controller),
+        'node_parameters': params,
+        'git_commit': git_commit(),
+        'python': platform.python_version(), 'machine': platform.machine(),
+        'versions': versions,
+        'created_utc': dt.datetime.now(dt.UTC).isoformat(timespec='seconds'),
+    }
+
+
+def _default_out(scenario: str, controller: str) -> pathlib.Path:
+    root = repo_root() or pathlib.Path.cwd()
+    stamp = dt.datetime.now().strftime('%Y%m%d-%H%M%S')
+    return root / 'bags' / f'{stamp}_{scenario}_{controller}'
+
+
+class _Progress:
+    """Progress bar on stderr: redrawn in place on a terminal, a line per 10 % otherwise."""
+
+    def __init__(self, label: str, enabled: bool = True) -> None:
+        self.label = label
+        self.enabled = enabled
+        self.tty = sys.stderr.isatty()
+        self.t0 = time.monotonic()
+        self.shown = -1
+
+    def __call__(self, fraction: float) -> None:
+        fraction = min(max(fraction, 0.0), 1.0)
+        decile = int(10 * fraction)
+        if not self.enabled or (not self.tty and decile == self.shown):
+            return
+        self.shown = decile
+        n = int(30 * fraction)
+        line = (f'{self.label} [{"#" * n}{"." * (30 - n)}] {100 * fraction:5.1f} % '
+                f'{time.monotonic() - self.t0:6.1f} s')
+        if self.tty:
+            print('\r' + line, end='\n' if fraction >= 1.0 else '', file=sys.stderr,
+                  flush=True)
+        else:
+            print(line, file=sys.stderr, flush=True)
+
+
+def run_one(scenario: Scenario, controller: Controller, mode: str, out: pathlib.Path,
+            figures: bool = True, progress: bool = True, domain_id: int | None = None
+            ) -> dict[str, Any]:
+    """Run, record, analyse; returns the metrics dict (also written to ``metrics.json``)."""
+    from auv_bringup.analysis import compute_metrics
+    from auv_bringup.bag_io import load_run
+
+    if mode not in MODES:
+        raise ConfigError(f'mode: expected one of {MODES}, got {mode!r}')
+    out.mkdir(parents=True, exist_ok=True)
+    if (out / 'bag').exists():
+        raise ConfigError(f'{out}: holds a run already (bag/ exists); choose another OUT')
+    params = node_parameters(scenario, controller,
+                             'realtime' if mode == 'realtime' else 'lockstep')
+    man = manifest(scenario, controller, mode, params)
+    (out / 'manifest.json').write_text(json.dumps(man, indent=2, default=str))
+    bar = _Progress(f'{scenario.name} / {controller.name} ({mode})', progress)
+    wall0 = time.monotonic()
+    if mode == 'inprocess':
+        from auv_bringup.inprocess import run_inprocess
+
+        run_inprocess(params, out / 'bag', json.dumps(man, default=str), progress=bar)
+    else:
+        from auv_bringup.launcher import launch_graph
+
+        result = launch_graph(params, out, out / 'bag', out / 'manifest.json',
+                              mode='lockstep' if mode == 'graph' else 'realtime',
+                              domain_id=domain_id, progress=bar)
+        bar(1.0)
+        if not result.ok:
+            raise RuntimeError(f'graph run failed: {result.message}; logs in {out / "logs"}')
+    wall = time.monotonic() - wall0
+    run = load_run(out / 'bag')
+    metrics = compute_metrics(run, mae_from=20.0)
+    record = {'scenario': scenario.name, 'controller': controller.name, 'mode': mode,
+              'seed': scenario.seed, 'duration_s': scenario.duration, 'wall_s': wall,
+              'bag': 'bag', 'mae_after_20s': metrics['mae'], 'metrics': metrics,
+              'git_commit': man['git_commit']}
+    (out / 'metrics.json').write_text(json.dumps(record, indent=2))
+    if figures:
+        from auv_bringup.figures import write_run_figures
+
+        record['figures'] = [str(p.relative_to(out)) for p in
+                             write_run_figures(run, out / 'figures')]
+        (out / 'metrics.json').write_text(json.dumps(record, indent=2))
+    return record
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command line of ``make run``."""
+    from auv_bringup.tables import mae_table
+
+    parser = argparse.ArgumentParser(prog='run', description=__doc__.splitlines()[0])
+    parser.add_argument('--scenario', default='case1_wave', help='name or path')
+    parser.add_argument('--controller', default='mpc_apso_ntsmc')
+    parser.add_argument('--mode', default='graph', choices=MODES)
+    parser.add_argument('--out', default=None, help='output folder (default: new in bags/)')
+    parser.add_argument('--no-figures', action='store_true')
+    args = parser.parse_args(argv)
+    try:
+        scenario = load_scenario(args.scenario)
+        controller = load_controller(args.controller)
+        out = pathlib.Path(args.out) if args.out else _default_out(scenario.name,
+                                                                    controller.name)
+        record = run_one(scenario, controller, args.mode, out, figures=not args.no_figures,
+                         progress=True)
+    except (ConfigError, RuntimeError) as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        return 2
+    print()
+    print(mae_table([(f'{scenario.name} / {controller.name}', record['mae_after_20s'])]))
+    print(f"wall time {record['wall_s']:.1f} s for {scenario.duration:g} s simulated "
+          f"(real-time factor {scenario.duration / record['wall_s']:.1f})")
+    print(f'bag:     {out / "bag"}')
+    print(f'metrics: {out / "metrics.json"}')
+    if record.get('figures'):
+        print(f'figures: {out / "figures"}')
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

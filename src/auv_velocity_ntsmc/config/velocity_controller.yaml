@@ -1,0 +1,1 @@
+../../../config/velocity_controller.yaml

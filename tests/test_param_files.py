@@ -1,0 +1,67 @@
+"""Installed parameter files and the launch file agree with the declared parameters."""
+
+import ast
+import pathlib
+
+import pytest
+import yaml
+
+from auv_bringup.node_tables import NODE_TABLES
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.parametrize('node', sorted(NODE_TABLES))
+def test_config_keys_equal_declared_parameters(node):
+    """The generate_parameter_library check: file keys == spec-table names."""
+    package, specs = NODE_TABLES[node]
+    for path in (ROOT / 'config' / f'{node}.yaml',
+                 ROOT / 'install' / package / 'share' / package / 'config' / f'{node}.yaml'):
+        assert path.exists(), f'{path} missing (run `make setup`)'
+        data = yaml.safe_load(path.read_text())
+        assert set(data) == {node}
+        assert set(data[node]['ros__parameters']) == {s.name for s in specs}
+        for spec in specs:
+            value = data[node]['ros__parameters'][spec.name]
+            assert type(value) is type(spec.default) or (
+                isinstance(value, list) and isinstance(spec.default, (list, tuple))), spec.name
+
+
+def test_param_files_are_generated_from_the_tables():
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, str(ROOT / 'scripts' / 'gen_param_files.py'),
+                           '--check'], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+def test_spec_defaults_lie_in_their_ranges():
+    for node, (_, specs) in NODE_TABLES.items():
+        for s in specs:
+            if s.range is not None:
+                assert s.range[0] <= s.default <= s.range[1], (node, s.name)
+            numeric = not isinstance(s.default, (str, bool)) and not (
+                isinstance(s.default, (list, tuple)) and all(isinstance(v, (bool, str))
+                                                            for v in s.default))
+            if numeric:
+                assert '[' in s.description, f'{node}.{s.name}: no unit in the description'
+
+
+def test_launch_file_names_existing_nodes_and_files():
+    tree = ast.parse((ROOT / 'src' / 'auv_bringup' / 'launch' / 'cascade.launch.py').read_text())
+    nodes = None
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Assign) and getattr(node.targets[0], 'id', '') == 'NODES':
+            nodes = ast.literal_eval(node.value)
+    assert nodes, 'NODES table not found in the launch file'
+    names = {n for _, _, n, _ in nodes}
+    assert names | {'recorder'} == set(NODE_TABLES)
+    for package, executable, name, params in nodes + (('auv_bringup', 'recorder', 'recorder',
+                                                       'recorder.yaml'),):
+        prefix = ROOT / 'install' / package
+        assert (prefix / 'lib' / package / executable).exists(), (package, executable)
+        assert (prefix / 'share' / package / 'config' / params).exists(), (package, params)
+        assert NODE_TABLES[name][0] == package
+    assert (ROOT / 'install' / 'auv_bringup' / 'share' / 'auv_bringup' / 'launch' /
+            'cascade.launch.py').exists()

@@ -51,7 +51,7 @@ class Trajectory:
         return self._dispatch(self._eta_dot, t)
 
     def eta_ddot(self, t: ArrayLike) -> NDArray[np.float64]:
-        """Reference acceleration ``d^2 eta_d / dt^2`` [m/s^2, ..., rad/s^2]; shapes as :meth:`eta`."""
+        """Reference acceleration ``d^2 eta_d / dt^2`` [m/s^2, rad/s^2]; shapes as :meth:`eta`."""
         return self._dispatch(self._eta_ddot, t)
 
     @staticmethod

@@ -1,0 +1,408 @@
+"""Particle swarm optimisers for the MPC: APSO (paper eqs. 29-31) and standard PSO.
+
+Spec references: MODEL_SPEC 6.1-6.6. One solver, three velocity rules (``variant``):
+
+``'apso'`` (eq. 29-30, corrected)
+    ``V <- w_i V + c1 r1 (p_i - x_i) + c2 r2 (g - x_i)`` with the adaptive inertia of eq. 29,
+    ``w_i = w_min + (w_max - w_min)(E_i - E_min)/(E_avg - E_min)`` if ``E_i <= E_avg`` else
+    ``w_max`` (all ``w_min`` when ``E_avg - E_min < 1e-12``), from the current fitness values.
+``'constriction'`` (Clerc-Kennedy / Bratton-Kennedy standard PSO, 6.6)
+    ``V <- chi [V + c1 r1 (p_i - x_i) + c2 r2 (g - x_i)]``, ``chi = 0.72984`` for
+    ``c1 + c2 = 4.1``.
+``'constant'`` (constant-inertia standard PSO, the MPC-PSO-SMC baseline)
+    ``V <- w V + c1 r1 (p_i - x_i) + c2 r2 (g - x_i)``, ``w = 0.7298``, ``c1 = c2 = 1.49618``.
+
+Positions move by eq. 31, ``x <- x + V``, and are clamped to the box with absorbing walls
+(``V_d = 0`` for each component that hit a bound, 6.4); the velocity clamp
+``|V_d| <= v_clamp_frac (ub_d - lb_d)`` is optional (``None`` = the paper's claim that the
+adaptive weight needs none). ``r1, r2 ~ U(0, 1)`` are fresh per particle, dimension and
+iteration; all random numbers of a solve are drawn in one call from the injected
+``numpy.random.Generator``.
+
+Implementation note: the swarm is stored dimension-major, shape (D, N), so every update is
+a handful of in-place ufunc calls on contiguous arrays; the fitness receives the
+(N, D) transposed view.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+import math
+import time
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.linalg import solve_triangular
+
+__all__ = ['PsoConfig', 'PsoResult', 'ParticleSwarm', 'QuadraticPenaltyFitness',
+           'PSO_VARIANTS']
+
+PSO_VARIANTS = ('apso', 'constriction', 'constant')
+_DEFAULT_C = {'apso': 2.05, 'constriction': 2.05, 'constant': 1.49618}
+
+
+def _positive(name: str, value: float, allow_zero: bool = False) -> float:
+    ok = isinstance(value, (int, float)) and math.isfinite(value)
+    if not ok or value < 0.0 or (value == 0.0 and not allow_zero):
+        bound = '>= 0' if allow_zero else '> 0'
+        raise ValueError(f'{name}: expected a finite number {bound}, got {value!r}')
+    return float(value)
+
+
+@dataclass(frozen=True)
+class PsoConfig:
+    """Swarm settings (paper Table 2 defaults; [D] = our default, spec 6).
+
+    Attributes
+    ----------
+    variant : str
+        ``'apso'`` | ``'constriction'`` | ``'constant'`` (module docstring).
+    n_particles : int
+        Swarm size ``N_ps`` (100), >= 2.
+    n_iter : int
+        Iterations ``N_max`` (50), >= 1.
+    c1, c2 : float or None
+        Cognitive and social coefficients; ``None`` resolves to 2.05 (``'apso'``,
+        ``'constriction'``) or 1.49618 (``'constant'``).
+    w_max, w_min : float
+        Bounds ``Upsilon_max = 0.9``, ``Upsilon_min = 0.4`` of the adaptive inertia (apso).
+    w : float
+        Constant inertia of the ``'constant'`` variant (0.7298).
+    chi : float
+        Constriction factor of the ``'constriction'`` variant (0.72984).
+    v_clamp_frac : float or None
+        Velocity clamp as a fraction of the box range [D: 0.5 in the 'improved' profile];
+        ``None`` disables the clamp.
+    v_init_frac : float
+        Initial velocities ``~ U(-a, a)`` with ``a = v_init_frac (ub - lb)`` (0.05, i.e.
+        0.1 of the 0.5-range clamp, spec 6.5).
+    early_stop : bool
+        Stop when the best fitness improved by less than ``early_stop_tol`` (relative) over
+        ``early_stop_window`` iterations.
+    early_stop_window : int
+    early_stop_tol : float
+    """
+
+    variant: str = 'apso'
+    n_particles: int = 100
+    n_iter: int = 50
+    c1: float | None = None
+    c2: float | None = None
+    w_max: float = 0.9
+    w_min: float = 0.4
+    w: float = 0.7298
+    chi: float = 0.72984
+    v_clamp_frac: float | None = None
+    v_init_frac: float = 0.05
+    early_stop: bool = False
+    early_stop_window: int = 10
+    early_stop_tol: float = 1e-9
+
+    def __post_init__(self) -> None:
+        if self.variant not in PSO_VARIANTS:
+            raise ValueError(f'variant: expected one of {PSO_VARIANTS}, got {self.variant!r}')
+        for name, low in (('n_particles', 2), ('n_iter', 1), ('early_stop_window', 1)):
+            val = getattr(self, name)
+            if not isinstance(val, (int, np.integer)) or isinstance(val, bool) or val < low:
+                raise ValueError(f'{name}: expected an integer >= {low}, got {val!r}')
+        for name in ('c1', 'c2'):
+            val = getattr(self, name)
+            val = _DEFAULT_C[self.variant] if val is None else _positive(name, val)
+            object.__setattr__(self, name, float(val))
+        w_min = _positive('w_min', self.w_min, allow_zero=True)
+        w_max = _positive('w_max', self.w_max, allow_zero=True)
+        if not w_min <= w_max <= 1.5:
+            raise ValueError(f'w_min, w_max: expected 0 <= w_min <= w_max <= 1.5, '
+                             f'got w_min={w_min}, w_max={w_max}')
+        if not 0.0 <= _positive('w', self.w, allow_zero=True) < 1.0:
+            raise ValueError(f'w: expected a constant inertia in [0, 1), got {self.w!r}')
+        if not 0.0 < _positive('chi', self.chi) <= 1.0:
+            raise ValueError(f'chi: expected a constriction factor in (0, 1], got {self.chi!r}')
+        if self.v_clamp_frac is not None:
+            _positive('v_clamp_frac', self.v_clamp_frac)
+        _positive('v_init_frac', self.v_init_frac, allow_zero=True)
+        _positive('early_stop_tol', self.early_stop_tol, allow_zero=True)
+        if not isinstance(self.early_stop, bool):
+            raise ValueError(f'early_stop: expected a bool, got {self.early_stop!r}')
+
+
+@dataclass(frozen=True)
+class PsoResult:
+    """Outcome of one swarm solve.
+
+    Attributes
+    ----------
+    x : ndarray, shape (D,)
+        Global best position.
+    cost : float
+        Its fitness ``E(x)``.
+    iterations : int
+        Update iterations performed (<= n_iter; fewer after an early stop).
+    n_evaluations : int
+        Particle fitness evaluations, ``N (iterations + 1)``.
+    success : bool
+        ``cost`` is finite (a swarm has no optimality certificate).
+    message : str
+    solve_time_s : float
+        Wall time of the solve [s] (``time.perf_counter``).
+    """
+
+    x: NDArray[np.float64]
+    cost: float
+    iterations: int
+    n_evaluations: int
+    success: bool
+    message: str
+    solve_time_s: float
+
+
+Fitness = Callable[[NDArray[np.float64]], NDArray[np.float64]]
+
+
+class ParticleSwarm:
+    """Box-constrained swarm minimiser ``min E(x), lb <= x <= ub`` (spec 6.5).
+
+    Parameters
+    ----------
+    config : PsoConfig
+    rng : numpy.random.Generator
+        Seeded generator; the only source of randomness.
+    """
+
+    def __init__(self, config: PsoConfig, rng: np.random.Generator) -> None:
+        if not isinstance(config, PsoConfig):
+            raise ValueError(f'config: expected a PsoConfig, got {type(config).__name__}')
+        if not isinstance(rng, np.random.Generator):
+            raise ValueError(f'rng: expected a seeded numpy.random.Generator, got {rng!r}')
+        self.config = config
+        self.rng = rng
+
+    def minimize(self, fitness: Fitness, lb: ArrayLike, ub: ArrayLike,
+                 x0: ArrayLike | None = None) -> PsoResult:
+        """Run the swarm.
+
+        Parameters
+        ----------
+        fitness : callable
+            ``fitness(X) -> E`` with ``X`` of shape (N, D) (a read-only view; do not keep it)
+            and ``E`` of shape (N,), finite. Called ``n_iter + 1`` times.
+        lb, ub : array_like, shape (D,)
+            Finite box, ``lb <= ub`` (``lb == ub`` fixes a coordinate).
+        x0 : array_like, shape (D,), optional
+            Warm start: replaces particle 0 (clipped to the box).
+
+        Returns
+        -------
+        PsoResult
+        """
+        t_start = time.perf_counter()
+        cfg = self.config
+        lo = np.asarray(lb, dtype=float)
+        hi = np.asarray(ub, dtype=float)
+        if lo.ndim != 1 or lo.shape != hi.shape or lo.size == 0:
+            raise ValueError(f'lb, ub: expected two arrays of equal shape (D,), '
+                             f'got {lo.shape} and {hi.shape}')
+        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(lo <= hi)):
+            raise ValueError('lb, ub: expected finite bounds with lb <= ub')
+        dim, n, n_iter = lo.size, cfg.n_particles, cfg.n_iter
+        lo_c, hi_c, span = lo[:, None], hi[:, None], (hi - lo)[:, None]
+
+        # One draw for the whole solve: slabs 0, 1 initialise x and V, then (r1, r2) per iter.
+        rand = self.rng.random((2 * n_iter + 2, dim, n))
+        x = rand[0]
+        x *= span
+        x += lo_c
+        if x0 is not None:
+            start = np.asarray(x0, dtype=float)
+            if start.shape != (dim,) or not np.all(np.isfinite(start)):
+                raise ValueError(f'x0: expected a finite array of shape ({dim},), '
+                                 f'got shape {start.shape}')
+            x[:, 0] = np.clip(start, lo, hi)
+        vel = rand[1]
+        vel -= 0.5
+        vel *= 2.0 * cfg.v_init_frac * span
+        coef = rand[2:].reshape(n_iter, 2, dim, n)
+        scale = np.array([cfg.c1, cfg.c2])[:, None, None]
+        if cfg.variant == 'constriction':
+            scale = scale * cfg.chi
+        coef *= scale
+
+        x_view = x.T
+        x_view.flags.writeable = False
+        cost = self._evaluate(fitness, x_view, n)
+        stacked = np.empty((2, dim, n))  # [personal bests; global best broadcast]
+        pbest, gbest = stacked[0], stacked[1]
+        pbest[...] = x
+        pcost = cost.copy()
+        i_best = int(pcost.argmin())
+        gcost = float(pcost[i_best])
+        gbest[...] = pbest[:, i_best:i_best + 1]
+
+        diff = np.empty((2, dim, n))
+        d_cog, d_soc = diff[0], diff[1]
+        x_raw = np.empty((dim, n))
+        hit = np.empty((dim, n), dtype=bool)
+        better = np.empty(n, dtype=bool)
+        weight = np.empty(n)
+        # full-size bounds: same-shape ufuncs are faster than column broadcasts
+        lo_f = np.repeat(lo_c, n, axis=1)
+        hi_f = np.repeat(hi_c, n, axis=1)
+        clamp = cfg.v_clamp_frac is not None
+        if clamp:
+            v_hi = np.repeat(cfg.v_clamp_frac * span, n, axis=1)
+            v_lo = -v_hi
+        w_lo, w_hi, inv_n = cfg.w_min, cfg.w_max, 1.0 / n
+        variant = cfg.variant
+        inertia = cfg.chi if variant == 'constriction' else cfg.w
+        history = [gcost]
+        iterations, message = 0, 'maximum number of iterations reached'
+        for k in range(n_iter):
+            # inertia (eq. 29 for apso) and velocity update (eq. 30)
+            if variant == 'apso':
+                e_min = np.minimum.reduce(cost)
+                spread = np.add.reduce(cost) * inv_n - e_min
+                if spread > 1e-12:
+                    gain = (w_hi - w_lo) / spread
+                    np.multiply(cost, gain, out=weight)
+                    weight += w_lo - e_min * gain
+                    np.minimum(weight, w_hi, out=weight)
+                else:
+                    weight.fill(w_lo)
+                vel *= weight
+            else:  # constant inertia w, or chi V + chi c r (.) (coef holds chi c1, chi c2)
+                vel *= inertia
+            np.subtract(stacked, x, out=diff)
+            diff *= coef[k]
+            vel += d_cog
+            vel += d_soc
+            if clamp:
+                np.minimum(vel, v_hi, out=vel)
+                np.maximum(vel, v_lo, out=vel)
+            # position update (eq. 31) with absorbing walls (6.4)
+            np.add(x, vel, out=x_raw)
+            np.minimum(x_raw, hi_f, out=x)
+            np.maximum(x, lo_f, out=x)
+            np.not_equal(x, x_raw, out=hit)
+            np.putmask(vel, hit, 0.0)
+            cost = self._evaluate(fitness, x_view, n)
+            np.less(cost, pcost, out=better)
+            np.copyto(pbest, np.where(better, x, pbest))
+            np.minimum(pcost, cost, out=pcost)
+            i_best = int(pcost.argmin())
+            if pcost[i_best] < gcost:
+                gcost = float(pcost[i_best])
+                gbest[...] = pbest[:, i_best:i_best + 1]
+            iterations = k + 1
+            history.append(gcost)
+            if cfg.early_stop and k + 1 >= cfg.early_stop_window:
+                old = history[-1 - cfg.early_stop_window]
+                if old - gcost <= cfg.early_stop_tol * max(abs(old), 1e-300):
+                    message = f'early stop: no progress over {cfg.early_stop_window} iterations'
+                    break
+        return PsoResult(x=gbest[:, 0].copy(), cost=gcost, iterations=iterations,
+                         n_evaluations=n * (iterations + 1), success=bool(np.isfinite(gcost)),
+                         message=message, solve_time_s=time.perf_counter() - t_start)
+
+    @staticmethod
+    def _evaluate(fitness: Fitness, x_view: NDArray[np.float64], n: int) -> NDArray[np.float64]:
+        cost = fitness(x_view)
+        if not isinstance(cost, np.ndarray) or cost.shape != (n,):
+            raise ValueError(f'fitness: expected an array of shape ({n},), '
+                             f'got {getattr(cost, "shape", type(cost).__name__)}')
+        return cost
+
+
+class QuadraticPenaltyFitness:
+    """Fast swarm fitness ``E(x) = 1/2 x^T H x + f^T x + const + rho sum_i viol_i(x)^2``.
+
+    ``viol_i = max(lower_i - a_i x, a_i x - upper_i, 0)`` for two-sided rows (spec 6.1: the
+    velocity and theta rows of 5.5 by penalty, the box by clamping). With the Cholesky
+    factor ``H = L L^T`` and ``b = L^-1 f`` both parts are sums of squares::
+
+        E = || Y ||^2 + const - 1/2 b^T b,
+        Y = [ sqrt(1/2) (L^T x + b) ;  relu(| sqrt(rho) (A x - c) | - sqrt(rho) h) ]
+
+    (row centre ``c`` and half-width ``h``), so one matrix product ``M X^T`` for the whole
+    swarm and a few in-place ufuncs give every particle's fitness.
+
+    Parameters
+    ----------
+    H : array_like, shape (D, D)
+        Symmetric positive definite.
+    f : array_like, shape (D,)
+    const : float
+    A : array_like, shape (m, D), optional
+    lower, upper : array_like, shape (m,), optional
+        Finite row bounds, ``lower <= upper``.
+    penalty : float
+        ``rho`` (> 0), 1e4 by default [D].
+    """
+
+    def __init__(self, H: ArrayLike, f: ArrayLike, const: float = 0.0,
+                 A: ArrayLike | None = None, lower: ArrayLike | None = None,
+                 upper: ArrayLike | None = None, penalty: float = 1e4) -> None:
+        H = np.asarray(H, dtype=float)
+        dim = H.shape[0] if H.ndim == 2 else -1
+        if H.shape != (dim, dim) or dim < 1:
+            raise ValueError(f'H: expected a square matrix (D, D), got shape {H.shape}')
+        f = np.asarray(f, dtype=float)
+        if f.shape != (dim,):
+            raise ValueError(f'f: expected shape ({dim},), got shape {f.shape}')
+        try:
+            chol = np.linalg.cholesky(0.5 * (H + H.T))
+        except np.linalg.LinAlgError as exc:
+            raise ValueError('H: expected a symmetric positive definite matrix') from exc
+        b = solve_triangular(chol, f, lower=True)
+        rows = [math.sqrt(0.5) * chol.T]
+        offset = [math.sqrt(0.5) * b]
+        self.n_rows = 0
+        if A is not None:
+            A = np.asarray(A, dtype=float).reshape(-1, dim)
+            lower = np.asarray(lower, dtype=float)
+            upper = np.asarray(upper, dtype=float)
+            m = A.shape[0]
+            if lower.shape != (m,) or upper.shape != (m,):
+                raise ValueError(f'lower, upper: expected shape ({m},) to match A')
+            if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper))
+                    and np.all(lower <= upper)):
+                raise ValueError('lower, upper: expected finite bounds with lower <= upper')
+            root = math.sqrt(_positive('penalty', penalty))
+            rows.append(root * A)
+            offset.append(-root * 0.5 * (lower + upper))
+            self._half = (root * 0.5 * (upper - lower))[:, None]
+            self.n_rows = m
+        self.dim = dim
+        self._MT = np.ascontiguousarray(np.vstack(rows))
+        self._offset = np.concatenate(offset)[:, None]
+        self._const = float(const) - 0.5 * float(b @ b)
+        self._ones = np.ones(self._MT.shape[0])
+        self._buffers: dict[int, tuple] = {}
+
+    def __call__(self, X: ArrayLike) -> NDArray[np.float64]:
+        """Fitness of each row of ``X`` (N, D) -> (N,); a 1-D ``x`` (D,) gives shape (1,)."""
+        X = np.asarray(X, dtype=float)
+        if X.ndim == 1:
+            X = X[None, :]
+        if X.ndim != 2 or X.shape[1] != self.dim:
+            raise ValueError(f'X: expected shape (N, {self.dim}), got shape {X.shape}')
+        n = X.shape[0]
+        cached = self._buffers.get(n)
+        if cached is None:  # per swarm size: output buffer and full-size offsets
+            rows = self._MT.shape[0]
+            cached = self._buffers[n] = (np.empty((rows, n)),
+                                         np.repeat(self._offset, n, axis=1),
+                                         np.repeat(self._half, n, axis=1)
+                                         if self.n_rows else None)
+        buf, offset, half = cached
+        np.matmul(self._MT, X.T, out=buf)
+        buf += offset
+        if self.n_rows:
+            viol = buf[self.dim:]
+            np.abs(viol, out=viol)
+            viol -= half
+            np.maximum(viol, 0.0, out=viol)
+        np.square(buf, out=buf)
+        out = self._ones @ buf
+        out += self._const
+        return out

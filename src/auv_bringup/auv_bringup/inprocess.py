@@ -9,7 +9,8 @@ bus), so a scenario gives the same numbers in both modes (tested to 1e-9):
 3. :class:`~auv_guidance_mpc.core.GuidanceCore` answers the odometry;
 4. :class:`~auv_velocity_ntsmc.core.VelocityCore` answers (command, odometry);
 5. the allocator turns the wrench into thrusts; the plant clips them to the thruster limits
-   and integrates one step with the current and wrench of ``t_n``.
+   and integrates one step with the current and wrench of ``t_n`` (after the last state the
+   chain still answers, as in the graph, and the plant stops).
 
 Every message the graph would publish is written to a rosbag2 MCAP bag (log time = stamp),
 so the offline analysis is the same for both modes.
@@ -135,8 +136,6 @@ def run_inprocess(params: dict[str, dict[str, Any]], bag: str | pathlib.Path | N
             t_log.append(ns * 1e-9)
             eta_log.append(eta)
             nu_log.append(nu)
-            if n == steps:
-                break
             sample = disturbance.sample(ns * 1e-9)
             record('/auv/disturbance/current', ns, cv.current_to_msg(ns, sample.current_ned))
             record('/auv/disturbance/wrench', ns, cv.wrench_to_msg(ns, sample.wrench))
@@ -153,6 +152,8 @@ def run_inprocess(params: dict[str, dict[str, Any]], bag: str | pathlib.Path | N
             record('/auv/thrusters/setpoint', ns, cv.thrust_to_msg(ns, thrust))
             record('/auv/thrusters/status', ns, cv.status_to_msg(
                 status_fields(ns, thrust, result, allocator, armed, False)))
+            if n == steps:       # the graph answers the last state too; the plant stops
+                break
             plant.step(B @ np.clip(thrust, t_lo, t_hi), sample.current_ned, sample.wrench)
             if progress is not None and n % 100 == 0:
                 progress(n / steps)

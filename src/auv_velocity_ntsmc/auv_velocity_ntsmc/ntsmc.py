@@ -16,16 +16,23 @@ and the law is continuous. On ``s = 0``: ``eps_dot = -sig(delta eps)^(beta/alpha
 ``eps`` and then ``e`` reach 0 in the finite time
 ``t_f = alpha/(alpha - beta) delta^(-beta/alpha) |eps(t_r)|^(1 - beta/alpha)``.
 
+The labels (7.2a)-(7.2e) are this module's names for the unnumbered equations of spec 7.2.
 The nominal terms ``C_hat, D_hat`` are evaluated at the measured ground velocity (7.5); the
 difference to the water-relative velocity of the truth is part of ``Theta``. ``Theta_hat``
 comes from :class:`~auv_velocity_ntsmc.rbf.RbfCompensator` (7.3) when configured.
 
 Discrete time (``step`` with ``dt``): the output at ``t_n`` uses the state at ``t_n``; ``eps``
 and the weights are then advanced by explicit Euler (spec 11, steps 4 and 6). Because
-``sig(e)^(2 - alpha/beta)`` has unbounded slope at ``e = 0``, a sampled loop keeps a small
-period-2 oscillation of ``e`` of order ``((beta/alpha) delta dt / 2)^(3/2)`` for 5/3
-(about 5e-4 m/s in surge and 2e-4 rad/s in yaw at dt = 0.01 s): finite-time convergence holds
-down to that floor.
+``sig(e)^(2 - alpha/beta)`` has unbounded slope at ``e = 0``, the sampled loop cannot settle
+at ``e = 0``: it keeps a period-2 (for some biases irregular) oscillation of amplitude up to
+about ``(2 dt c / 3)^(3/2)``, ``c = (beta/alpha) delta`` (for alpha/beta = 5/3; irregular
+orbits reach ~1.2 times that): 7.2e-4 m/s in surge and 2.5e-4 rad/s in yaw at dt = 0.01 s
+with the 7.4 gains, i.e. a force chatter of about +-20 N in surge at the Nyquist rate.
+Finite-time convergence holds down to that floor (tests/test_velocity_ntsmc.py measures it).
+
+Anti-windup (7.5): ``eps`` is clamped to ``+-eps_max`` and, per DOF, frozen (together with
+the RBF column) while the box output differs from the law (or the allocator reports a
+deficit, see ``tau_applied``) and ``e_j`` would push the law further out.
 """
 
 from __future__ import annotations
@@ -37,13 +44,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from auv_dynamics.model import VehicleModel
 from auv_velocity_ntsmc.common import (
-    N_DOF,
-    TauLimits,
-    VelocityControlResult,
     config_scalar,
     config_vector,
+    N_DOF,
     sig,
     step_inputs,
+    TauLimits,
+    VelocityControlResult,
     windup_freeze,
 )
 from auv_velocity_ntsmc.rbf import RbfCompensator, RbfConfig
@@ -60,9 +67,9 @@ class NtsmcConfig:
     alpha, beta : int
         Odd positive integers with ``1 < alpha/beta < 2`` (default 5/3).
     delta : tuple of 5 float
-        Surface weights ``delta_j > 0`` [1/s^(alpha/beta - 1) in SI, see 7.2].
+        Surface weights ``delta_j > 0`` [m^(alpha/beta - 1) s^(-alpha/beta); rad for pitch, yaw].
     K : tuple of 5 float
-        Linear reaching gain [1/s^2 per m of s] (> 0; 7.4: 1).
+        Linear reaching gain [1/s^2] (> 0; 7.4: 1).
     kappa : tuple of 5 float
         Robust (boundary-layer) gain [m/s^2, rad/s^2] (>= 0).
     gamma : float
@@ -86,10 +93,14 @@ class NtsmcConfig:
     def __post_init__(self) -> None:
         for name in ('alpha', 'beta'):
             val = getattr(self, name)
-            if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or val < 1:
+            try:
+                ok = (not isinstance(val, bool) and float(val).is_integer() and val >= 1)
+            except (TypeError, ValueError, OverflowError):
+                ok = False
+            if not ok:
                 raise ValueError(f'{name}: must be a positive odd integer, got {val!r}')
-            if val % 2 == 0:
-                raise ValueError(f'{name}: must be odd (sig(e)^(alpha/beta) real), got {val}')
+            if int(val) % 2 == 0:
+                raise ValueError(f'{name}: must be odd (e^(alpha/beta) real), got {int(val)}')
             object.__setattr__(self, name, int(val))
         ratio = self.alpha / self.beta
         if not 1.0 < ratio < 2.0:

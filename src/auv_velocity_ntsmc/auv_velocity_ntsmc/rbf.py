@@ -16,6 +16,11 @@ with ``rho_j = (alpha/beta) delta_j^-1 |e_j|^(alpha/beta - 1)`` from the NTSMC (
 projection of each column onto ``||w_hat_j|| <= w_max``. Integrated with explicit Euler
 (spec 11 step 6); a per-DOF freeze mask implements the anti-windup of 7.5.
 
+Because ``rho_j ~ |e_j|^(2/3)`` and the terminal term keeps ``e`` very small, adaptation is
+slow: a constant wrench is learned only as the integral ``eps`` hands the load over (a few
+hundred seconds for 20 N in surge with the 7.4 gains), and sigma-modification leaves a bias
+toward zero (tests/test_velocity_rbf.py quantifies both).
+
 Centres: deterministic on the diagonal of the normalised box by default (``c_i = c_bar_i 1``,
 ``c_bar_i = -1 + 2 (i - 1)/(n - 1)``), or k-means on pilot samples with the width heuristic
 ``sigma_h = d_max / sqrt(2 n)`` (:func:`kmeans_centres`).
@@ -30,7 +35,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.cluster.vq import kmeans2
 
-from auv_velocity_ntsmc.common import N_DOF, as_dt, as_vector, config_scalar, config_vector
+from auv_velocity_ntsmc.common import as_dt, as_vector, config_scalar, config_vector, N_DOF
 
 __all__ = ['RbfConfig', 'RbfCompensator', 'diagonal_centres', 'kmeans_centres', 'RBF_LAWS',
            'N_INPUT']
@@ -62,8 +67,9 @@ def diagonal_centres(n: int) -> NDArray[np.float64]:
     return np.repeat(c_bar[:, None], N_INPUT, axis=1)
 
 
-def kmeans_centres(samples: ArrayLike, n: int,
-                   rng: np.random.Generator) -> tuple[NDArray[np.float64], float]:
+def kmeans_centres(samples: ArrayLike, n: int, rng: np.random.Generator, *,
+                   restarts: int = 10, iterations: int = 50
+                   ) -> tuple[NDArray[np.float64], float]:
     """Centres by k-means on pilot samples of ``z`` and the usual width heuristic (spec 7.3).
 
     Parameters
@@ -73,7 +79,12 @@ def kmeans_centres(samples: ArrayLike, n: int,
     n : int
         Number of centres.
     rng : numpy.random.Generator
-        Seeded generator for the k-means++ initialisation (reproducible).
+        Seeded generator for the k-means++ initialisations (reproducible).
+    restarts : int
+        Independent k-means++ runs; the one with the smallest within-cluster sum of squares
+        is kept (k-means only finds a local minimum).
+    iterations : int
+        Lloyd iterations per run (``scipy.cluster.vq.kmeans2``).
 
     Returns
     -------
@@ -90,7 +101,17 @@ def kmeans_centres(samples: ArrayLike, n: int,
         raise ValueError('samples: entries must be finite')
     if not isinstance(rng, np.random.Generator):
         raise ValueError(f'rng: expected a numpy.random.Generator, got {type(rng).__name__}')
-    centres, _ = kmeans2(data, int(n), minit='++', rng=rng)
+    if int(restarts) != restarts or restarts < 1 or int(iterations) != iterations \
+            or iterations < 1:
+        raise ValueError(f'restarts, iterations: must be integers >= 1, got {restarts!r}, '
+                         f'{iterations!r}')
+    best, best_sse = None, np.inf
+    for _ in range(int(restarts)):
+        cand, label = kmeans2(data, int(n), iter=int(iterations), minit='++', rng=rng)
+        sse = float(np.sum((data - cand[label]) ** 2))
+        if sse < best_sse:
+            best, best_sse = cand, sse
+    centres = best
     d_max = float(np.max(np.linalg.norm(centres[:, None, :] - centres[None, :, :], axis=2)))
     if d_max <= 0.0:
         raise ValueError('samples: k-means returned coincident centres (degenerate data)')
@@ -108,7 +129,8 @@ class RbfConfig:
     sigma_h : float
         Gaussian width in normalised units [-] (> 0).
     gamma_w : tuple of 5 float
-        Adaptation gains ``Gamma_j`` per output column (> 0) [1/(m s) for forces, see 7.3].
+        Adaptation gains ``Gamma_j`` per output column (> 0) [1/s^4: ``w`` in m/s^2,
+        ``rho`` in s, ``s`` in m (rad for pitch and yaw, where ``w`` is in rad/s^2)].
     lambda_sigma : float
         Sigma-modification leakage [1/s] (>= 0; used by laws ``'sigma'`` and ``'both'``).
     law : str
@@ -195,8 +217,7 @@ class RbfCompensator:
         if not isinstance(config, RbfConfig):
             raise ValueError(f'config: expected RbfConfig, got {type(config).__name__}')
         self.config = config
-        self._m_hat = config_vector('m_hat', m_hat)
-        self._m = np.array(self._m_hat)
+        self._m = np.array(config_vector('m_hat', m_hat))
         self._c = config.centre_array
         self._inv_2s2 = 1.0 / (2.0 * config.sigma_h ** 2)
         self._scale = 1.0 / np.concatenate([np.array(config.v_max), np.array(config.dv_max)])
@@ -257,7 +278,7 @@ class RbfCompensator:
         h : ndarray, shape (n,)
             Hidden-layer output at this step.
         rho : ndarray, shape (5,)
-            ``rho_j(e_j) >= 0`` of the NTSMC (7.2) [1/s per unit of s, see 7.2].
+            ``rho_j(e_j) >= 0`` of the NTSMC (7.2d) [s].
         s : ndarray, shape (5,)
             Sliding variable [m, rad].
         freeze : ndarray of bool, shape (5,), optional

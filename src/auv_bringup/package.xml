@@ -16,6 +16,12 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <!-- From PyPI (requirements/python.txt): no rosdep keys for these. -->
+  <exec_depend>python3-zstandard</exec_depend>
+  <!-- rosbags, mcap: pip install -r requirements/python.txt -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -1,0 +1,600 @@
+"""Read a recorded run (rosbag2 directory, MCAP storage, CDR) into numpy arrays, without ROS.
+
+:func:`read_bag` decodes each topic with the ``rosbags`` Jazzy typestore into a
+:class:`TopicSeries`; :class:`RunData` aligns the contract's topics on the odometry stamps.
+Stamps are integer nanoseconds of simulation time: the header stamp, the ``stamp`` field [s]
+of the labelled status vectors, else the recording log time.
+
+Truncated or corrupt storage: ``rosbags`` refuses an ``.mcap`` file without its summary and
+footer (a recorder that died). :func:`read_bag` then re-reads it front to back with the
+``mcap`` library's non-seeking ``StreamReader`` and keeps every complete message up to the
+damage, including those of a cut-off uncompressed chunk. It returns that readable prefix with
+``BagContents.truncated`` set, the loss described in ``BagContents.notes``, and issues a
+:class:`TruncatedBagWarning`; only a bag with nothing decodable raises :class:`BagError`.
+"""
+
+from __future__ import annotations
+
+import collections
+from collections.abc import Iterable
+import contextlib
+from dataclasses import dataclass, field
+import functools
+import io
+import json
+import pathlib
+import struct
+import warnings
+
+from mcap.data_stream import ReadDataStream
+from mcap.records import Channel, Chunk, Footer, Message, Schema
+from mcap.stream_reader import get_chunk_data_stream, StreamReader
+import numpy as np
+from numpy.typing import NDArray
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import get_typestore, Stores
+import yaml
+
+from auv_msgs_py.contract import THRUSTER_NAMES, TOPICS
+
+__all__ = ['BagError', 'TruncatedBagWarning', 'TopicSeries', 'BagContents', 'read_bag',
+           'RunData', 'load_run', 'MANIFEST_TOPIC']
+
+#: Topic carrying the run manifest (one ``std_msgs/String`` of JSON text), added by the recorder.
+MANIFEST_TOPIC = '/auv/run_manifest'
+
+# Topic names, checked against the contract at import time (a rename fails loudly here).
+(ODOM, REFERENCE, CMD_VEL, WRENCH_CMD, SETPOINT, GUIDANCE_STATUS, VELOCITY_STATUS,
+ THRUSTER_STATUS, CURRENT, WRENCH_DIST) = (TOPICS[n].name for n in (
+    '/auv/odometry', '/auv/guidance/reference', '/auv/cmd_vel', '/auv/wrench_cmd',
+    '/auv/thrusters/setpoint', '/auv/guidance/status', '/auv/velocity_controller/status',
+    '/auv/thrusters/status', '/auv/disturbance/current', '/auv/disturbance/wrench'))
+
+
+class BagError(Exception):
+    """A bag cannot be read; the message names the path and the problem."""
+
+
+class TruncatedBagWarning(UserWarning):
+    """Only a readable prefix of a damaged bag was recovered."""
+
+
+_typestore = functools.cache(lambda: get_typestore(Stores.ROS2_JAZZY))
+
+
+@dataclass
+class TopicSeries:
+    """All messages of one topic, field by field, sorted by stamp.
+
+    Attributes
+    ----------
+    topic, msgtype : str
+        Topic name and ROS type (``pkg/msg/Type``).
+    stamps, log_times : NDArray[np.int64], shape (N,)
+        Sample stamps [ns] (see ``stamp_source``) and recording log times [ns].
+    fields : dict[str, NDArray]
+        Per-message values, first axis N. Odometry: ``eta`` (N, 5) ``[x, y, z, theta, psi]``
+        [m, rad] (psi wrapped to [-pi, pi]), ``twist5`` (N, 5) (linear x, y, z, angular y, z),
+        ``phi`` (N,) roll [rad], ``position`` (N, 3), ``orientation`` (N, 4) ``xyzw``.
+        TwistStamped: ``twist5``, ``linear``, ``angular``. WrenchStamped: ``wrench5`` (force
+        x, y, z, torque y, z), ``force``, ``torque``. JointState: ``effort`` (N, k) in
+        :data:`THRUSTER_NAMES` order when the names match. Float64MultiArray: one entry per
+        ``layout.dim`` label, (N,) for size-1 fields else (N, size), NaN where a message lacks
+        the field. String: ``text`` (object array). Other types: stamps only.
+    stamp_source : str
+        ``'header'``, ``'status'`` (the ``stamp`` field), ``'clock'`` or ``'log_time'``.
+    """
+
+    topic: str
+    msgtype: str
+    stamps: NDArray[np.int64]
+    log_times: NDArray[np.int64]
+    fields: dict[str, NDArray] = field(default_factory=dict)
+    stamp_source: str = 'log_time'
+
+    def __len__(self) -> int:
+        return int(self.stamps.size)
+
+    t = property(lambda self: self.stamps.astype(np.float64) * 1e-9,
+                 doc='Stamps [s], shape (N,).')
+
+
+class BagContents(dict):
+    """``dict[topic, TopicSeries]`` of one bag plus what is known about its completeness.
+
+    Attributes
+    ----------
+    path : pathlib.Path
+        The bag that was read.
+    truncated, notes : bool, list[str]
+        Only a readable prefix was recovered (module docstring); remarks on what was lost.
+    expected_counts : dict[str, int]
+        Message counts per topic in ``metadata.yaml`` (empty when unknown).
+    """
+
+    def __init__(self, path: pathlib.Path, series: dict[str, TopicSeries],
+                 truncated: bool = False, notes: Iterable[str] = (),
+                 expected_counts: dict[str, int] | None = None) -> None:
+        super().__init__(series)
+        self.path, self.truncated, self.notes = path, truncated, list(notes)
+        self.expected_counts = dict(expected_counts or {})
+
+    def manifest(self) -> dict | None:
+        """The run manifest (JSON of :data:`MANIFEST_TOPIC`) as a dict, or None if absent."""
+        try:
+            value = json.loads(self[MANIFEST_TOPIC].fields['text'][-1])
+        except (KeyError, IndexError, ValueError):
+            return None
+        return value if isinstance(value, dict) else {'value': value}
+
+
+def _stamp(stamp) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def _xyz(v) -> list[float]:
+    return [v.x, v.y, v.z]
+
+
+def _row(msgtype: str, msg) -> tuple[int | None, str, dict]:
+    """(stamp [ns] or None, stamp source, flat fields) of one deserialized message."""
+    if msgtype == 'nav_msgs/msg/Odometry':
+        q, tw = msg.pose.pose.orientation, msg.twist.twist
+        return _stamp(msg.header.stamp), 'header', {
+            'position': _xyz(msg.pose.pose.position), 'orientation': [q.x, q.y, q.z, q.w],
+            'linear': _xyz(tw.linear), 'angular': _xyz(tw.angular)}
+    if msgtype == 'geometry_msgs/msg/TwistStamped':
+        return _stamp(msg.header.stamp), 'header', {
+            'linear': _xyz(msg.twist.linear), 'angular': _xyz(msg.twist.angular)}
+    if msgtype == 'geometry_msgs/msg/WrenchStamped':
+        return _stamp(msg.header.stamp), 'header', {
+            'force': _xyz(msg.wrench.force), 'torque': _xyz(msg.wrench.torque)}
+    if msgtype == 'sensor_msgs/msg/JointState':
+        names, effort = list(msg.name), np.asarray(msg.effort, dtype=float)
+        if sorted(names) == sorted(THRUSTER_NAMES) and effort.size == len(names):
+            effort = effort[[names.index(n) for n in THRUSTER_NAMES]]
+        return _stamp(msg.header.stamp), 'header', {'effort': effort}
+    if msgtype == 'std_msgs/msg/Float64MultiArray':
+        data = np.asarray(msg.data, dtype=float)
+        out, offset = {}, 0
+        for dim in msg.layout.dim:
+            out[dim.label] = data[offset:offset + dim.size]
+            offset += dim.size
+        stamp = out.get('stamp')
+        if stamp is not None and stamp.size == 1 and np.isfinite(stamp[0]):
+            return int(round(float(stamp[0]) * 1e9)), 'status', out
+        return None, 'log_time', out
+    if msgtype == 'std_msgs/msg/String':
+        return None, 'log_time', {'text': msg.data}
+    if msgtype == 'rosgraph_msgs/msg/Clock':
+        return _stamp(msg.clock), 'clock', {}
+    header = getattr(msg, 'header', None)
+    if header is not None and hasattr(header, 'stamp'):
+        return _stamp(header.stamp), 'header', {}
+    return None, 'log_time', {}
+
+
+def _stack(rows: list[dict], key: str) -> NDArray:
+    values = [r.get(key) for r in rows]
+    if any(isinstance(v, str) for v in values):
+        return np.array(values, dtype=object)
+    size = max(np.size(v) for v in values if v is not None)
+    out = np.full((len(rows), size), np.nan)
+    for i, v in enumerate(values):
+        if v is not None and np.size(v) == size:
+            out[i] = v
+    return out[:, 0] if size == 1 else out
+
+
+def _euler(quat: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Vectorised zyx Euler angles ``(phi, theta, psi)`` (N, 3) of quaternions ``xyzw`` (N, 4)."""
+    norm = np.linalg.norm(quat, axis=1, keepdims=True)
+    x, y, z, w = (quat / np.where(norm > 0.0, norm, np.nan)).T
+    phi = np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    theta = np.arcsin(np.clip(2.0 * (w * y - z * x), -1.0, 1.0))
+    psi = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return np.column_stack([phi, theta, psi])
+
+
+def _series(topic: str, msgtype: str, items: list[tuple[int, int | None, str, dict]]
+            ) -> TopicSeries:
+    """Assemble decoded ``(log_time, stamp, source, row)`` items into a sorted series."""
+    log_times = np.array([it[0] for it in items], dtype=np.int64)
+    stamps = np.array([it[0] if it[1] is None else it[1] for it in items], dtype=np.int64)
+    sources = {it[2] if it[1] is not None else 'log_time' for it in items}
+    source = sources.pop() if len(sources) == 1 else 'mixed'
+    order = np.argsort(stamps, kind='stable')
+    rows = [items[i][3] for i in order]
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    fields = {k: _stack(rows, k) for k in keys} if rows else {}
+    if 'linear' in fields and 'angular' in fields:
+        fields['twist5'] = np.column_stack([fields['linear'], fields['angular'][:, 1:]])
+    if 'force' in fields:
+        fields['wrench5'] = np.column_stack([fields['force'], fields['torque'][:, 1:]])
+    if 'orientation' in fields:
+        ang = _euler(np.atleast_2d(fields['orientation']))
+        fields['phi'] = ang[:, 0]
+        fields['eta'] = np.column_stack([fields['position'], ang[:, 1:]])
+    return TopicSeries(topic, msgtype, stamps[order], log_times[order], fields, source)
+
+
+def _metadata(path: pathlib.Path) -> dict:
+    try:
+        meta = yaml.safe_load((path / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+        _ = meta['relative_file_paths'], meta['storage_identifier']
+    except (OSError, yaml.YAMLError, KeyError, TypeError) as exc:
+        raise BagError(f'{path}: unreadable metadata.yaml ({type(exc).__name__}: {exc})'
+                       ) from None
+    return meta
+
+
+class _Salvage:
+    """Collect schemas, channels and messages from (partial) MCAP records."""
+
+    def __init__(self) -> None:
+        self.schemas: dict[int, str] = {}
+        self.channels: dict[int, tuple[str, int]] = {}
+        self.messages: list[tuple[str, str, int, bytes]] = []
+        self.pending: list = []  # messages whose channel is not known yet
+
+    def record(self, rec) -> None:
+        if isinstance(rec, Schema):
+            self.schemas[rec.id] = rec.name
+        elif isinstance(rec, Channel):
+            self.channels[rec.id] = (rec.topic, rec.schema_id)
+        elif isinstance(rec, Message):
+            self.pending.append(rec)
+
+    def resolve(self) -> int:
+        """Attach the pending messages to their channels; returns how many stay unknown."""
+        for rec in self.pending:
+            topic, schema_id = self.channels.get(rec.channel_id, (None, 0))
+            if topic is not None and schema_id in self.schemas:
+                self.messages.append((topic, self.schemas[schema_id], rec.log_time, rec.data))
+        return len(self.pending) - len(self.messages)
+
+    def buffer(self, buf: bytes) -> bool:
+        """Parse the complete records of ``buf``; True when nothing was left over."""
+        readers = {0x03: lambda s, n: Schema.read(s), 0x04: lambda s, n: Channel.read(s),
+                   0x05: Message.read}
+        off = 0
+        while off + 9 <= len(buf):
+            op, length = struct.unpack_from('<BQ', buf, off)
+            end = off + 9 + length
+            if end > len(buf):
+                return False
+            if op in readers:
+                self.record(readers[op](ReadDataStream(io.BytesIO(buf[off + 9:end])), length))
+            off = end
+        return off == len(buf)
+
+    def chunk(self, compression: str, data: bytes, uncompressed_size: int) -> bool:
+        """Parse a chunk's records; True when the chunk was complete."""
+        if compression:
+            stream, size = get_chunk_data_stream(Chunk(compression, data, 0, 0, 0,
+                                                       uncompressed_size))
+            data = stream.read(size)
+        return self.buffer(data) and len(data) >= uncompressed_size
+
+    def tail(self, buf: bytes) -> str:
+        """Recover what a record cut off at the end of the file holds; describe it."""
+        op, length = struct.unpack_from('<BQ', buf, 0) if len(buf) >= 9 else (None, -9)
+        what = f'{len(buf)} of {length + 9} bytes'
+        if op != 0x06 or len(buf) < 41:
+            return f'a cut-off record (opcode {op}, {what})'
+        (clen,) = struct.unpack_from('<I', buf, 37)
+        compression, data = buf[41:41 + clen].decode(), buf[49 + clen:]
+        if compression == 'zstd':  # a zstd stream decodes block by block: keep the prefix
+            import zstandard
+            data = zstandard.ZstdDecompressor().decompressobj().decompress(data)
+        elif compression:
+            return f'a cut-off {compression} chunk ({what}), lost'
+        before = len(self.pending)
+        self.buffer(data)
+        return (f'a cut-off chunk ({what}): {len(self.pending) - before} complete messages '
+                'recovered from it')
+
+
+def _salvage_mcap(mcap_path: pathlib.Path, notes: list[str]) -> tuple[list, bool]:
+    """Complete messages of a damaged MCAP file read front to back, and whether it was whole."""
+    salvage, buf = _Salvage(), mcap_path.read_bytes()
+    stream = io.BytesIO(buf)  # reads past the end return what is there, never allocate more
+    good, finished, damaged = 0, False, False
+    try:
+        for rec in StreamReader(stream, emit_chunks=True, record_size_limit=None).records:
+            if isinstance(rec, Chunk) and not salvage.chunk(rec.compression, rec.data,
+                                                            rec.uncompressed_size):
+                damaged = True
+                notes.append(f'{mcap_path.name}: a damaged chunk before byte {stream.tell()} '
+                             'was read only partly')
+            elif not isinstance(rec, Chunk):
+                salvage.record(rec)
+            good, finished = stream.tell(), isinstance(rec, Footer)
+    except Exception as exc:  # noqa: BLE001 - wherever the damage is, keep what came before
+        if good == 0:
+            raise BagError(f'{mcap_path}: not a readable MCAP file ({exc or type(exc)})'
+                           ) from None
+        try:
+            what = salvage.tail(buf[good:]) if buf[good:] else 'no summary and footer'
+        except Exception:  # noqa: BLE001 - best effort (zstd frame, missing zstandard)
+            what = f'{len(buf) - good} unparseable bytes'
+        damaged = True
+        notes.append(f'{mcap_path.name}: storage damaged after byte {good} of {len(buf)}: '
+                     f'{what}')
+    if orphans := salvage.resolve():
+        notes.append(f'{mcap_path.name}: {orphans} messages of unknown channels dropped')
+    return salvage.messages, finished and not damaged and not orphans
+
+
+def read_bag(path: str | pathlib.Path) -> BagContents:
+    """Read a rosbag2 directory (or a bare ``.mcap`` file) into per-topic numpy arrays.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        Bag directory with ``metadata.yaml`` (or one ``.mcap`` file).
+
+    Returns
+    -------
+    BagContents
+        ``dict[topic, TopicSeries]`` (absent topics are not in it) with ``truncated``,
+        ``notes``, ``expected_counts``; a damaged ``.mcap`` gives its readable prefix and a
+        :class:`TruncatedBagWarning`.
+
+    Raises
+    ------
+    BagError
+        Missing path, no ``metadata.yaml``, unreadable metadata, nothing decodable.
+    """
+    path = pathlib.Path(path)
+    if not path.exists():
+        raise BagError(f'{path}: no such bag (path does not exist)')
+    expected: dict[str, int] = {}
+    if path.is_dir():
+        if not (path / 'metadata.yaml').is_file():
+            found = sorted(p.name for p in path.glob('*.mcap'))
+            hint = f'; it holds {found}: pass the .mcap file itself' if found else ''
+            raise BagError(f'{path}: not a rosbag2 bag directory (no metadata.yaml){hint}')
+        meta = _metadata(path)
+        storage = meta['storage_identifier']
+        files = [path / pathlib.PurePath(f).name for f in meta['relative_file_paths']]
+        with contextlib.suppress(KeyError, TypeError, ValueError):
+            expected = {e['topic_metadata']['name']: int(e['message_count'])
+                        for e in meta.get('topics_with_message_count') or []}
+        if missing := [str(f) for f in files if not f.exists()]:
+            raise BagError(f'{path}: storage files listed in metadata.yaml are missing: '
+                           f'{missing}')
+    elif path.suffix == '.mcap':
+        storage, files = 'mcap', [path]
+    else:
+        raise BagError(f'{path}: not a bag (expected a directory or an .mcap file)')
+
+    notes: list[str] = []
+    raw, truncated = [], False
+    try:
+        if path.is_dir() and str((meta.get('custom_data') or {}).get('complete')) == 'false':
+            raise BagError('metadata.yaml says the recorder did not close the bag')
+        with Reader(path) as reader:
+            raw = [(c.topic, c.msgtype, t, d) for c, t, d in reader.messages()]
+        counts = collections.Counter(m[0] for m in raw)
+        if short := sorted(t for t, n in expected.items() if counts[t] < n):
+            raise BagError(f'fewer messages than metadata.yaml counts on {short}')
+    except Exception as exc:  # noqa: BLE001 - any storage failure triggers the salvage
+        if storage != 'mcap':
+            raise BagError(f'{path}: cannot read the bag ({type(exc).__name__}: {exc})'
+                           ) from None
+        notes.append(f'rosbags could not read the storage ({exc}); '
+                     'read it front to back with the mcap stream reader instead')
+        salvaged, whole = [], True
+        for f in files:
+            messages, complete = _salvage_mcap(f, notes)
+            salvaged, whole = salvaged + messages, whole and complete
+        raw = max(raw, salvaged, key=len)
+        counts = collections.Counter(m[0] for m in raw)
+        truncated = not whole or any(counts[t] < n for t, n in expected.items())
+
+    typestore = _typestore()
+    decoded: dict[tuple[str, str], list] = {}
+    bad: dict[str, int] = {}
+    for topic, msgtype, log_time, data in raw:
+        try:
+            msg = typestore.deserialize_cdr(data, msgtype)
+        except Exception:  # noqa: BLE001 - a damaged or unknown message is counted, not fatal
+            bad[topic] = bad.get(topic, 0) + 1
+            continue
+        decoded.setdefault((topic, msgtype), []).append((log_time, *_row(msgtype, msg)))
+    for topic, n in sorted(bad.items()):
+        notes.append(f'{topic}: {n} messages could not be decoded and were dropped')
+    if not decoded and (truncated or raw):
+        raise BagError(f'{path}: {"damaged storage, " * truncated}no message could be recovered '
+                       f'({"; ".join(notes)})')
+    series = {}
+    for (topic, msgtype), items in decoded.items():
+        if topic in series:
+            notes.append(f'{topic}: several message types; kept {series[topic].msgtype}')
+            continue
+        series[topic] = _series(topic, msgtype, items)
+    if truncated:
+        lost = {t: n - len(series[t]) if t in series else n for t, n in expected.items()}
+        if any(n > 0 for n in lost.values()):  # a provisional metadata.yaml may count less
+            notes.append('messages lost per topic: '
+                         + ', '.join(f'{t}: {n}' for t, n in sorted(lost.items()) if n > 0))
+        warnings.warn(f'{path}: damaged bag, only the readable prefix was read: '
+                      + '; '.join(notes), TruncatedBagWarning, stacklevel=2)
+    return BagContents(path, series, truncated, notes, expected)
+
+
+def _last_per_stamp(stamps: NDArray[np.int64]) -> NDArray[np.intp]:
+    """Indices of the last message of each distinct stamp (``stamps`` sorted)."""
+    return np.flatnonzero(np.append(stamps[1:] != stamps[:-1], stamps.size > 0))
+
+
+def _align(target: NDArray[np.int64], stamps: NDArray[np.int64], values: NDArray,
+           join: str, hold_max_ns: int) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """Values of a sorted series at the ``target`` stamps; NaN rows where nothing matches."""
+    keep = _last_per_stamp(stamps)
+    stamps, values = stamps[keep], np.asarray(values, dtype=float)[keep]
+    out = np.full((target.size,) + values.shape[1:], np.nan)
+    if not stamps.size:
+        return out, np.zeros(target.size, dtype=bool)
+    if join == 'exact':
+        idx = np.clip(np.searchsorted(stamps, target), 0, stamps.size - 1)
+        ok = stamps[idx] == target
+    else:
+        idx = np.maximum(np.searchsorted(stamps, target, side='right') - 1, 0)
+        ok = (stamps[idx] <= target) & (target - stamps[idx] <= hold_max_ns)
+    out[ok] = values[idx[ok]]
+    return out, ok
+
+
+def _status_dict(series: TopicSeries | None) -> dict[str, NDArray] | None:
+    return {**series.fields, 't': series.t} if series is not None and len(series) else None
+
+
+def _manifest_str(manifest: dict | None, key: str) -> str | None:
+    value = (manifest or {}).get(key)
+    return value if isinstance(value, str) else None
+
+
+@dataclass
+class RunData:
+    """One recorded run, aligned on the odometry stamps.
+
+    Samples: the odometry stamps that also have a reference message (inner join by exact
+    stamp; without a reference topic every odometry stamp, ``eta_ref`` NaN). Other arrays have
+    a NaN row where their topic has no message at that stamp (``join='exact'``) or in the last
+    ``hold_max`` seconds (``join='hold'``); an absent topic gives an all-NaN array.
+
+    Attributes
+    ----------
+    path : str
+        The bag.
+    stamps_ns, t : NDArray, shape (N,)
+        Sample stamps [ns] (int64) and times [s] (simulation time, not shifted to zero).
+    eta, nu : NDArray[np.float64], shape (N, 5)
+        ``/auv/odometry``: pose ``[x, y, z, theta, psi]`` [m, rad] (psi wrapped to
+        [-pi, pi]) and body velocity ``[u, v, w, q, r]`` [m/s, rad/s].
+    eta_ref, eta_ref_dot : NDArray[np.float64], shape (N, 5)
+        ``/auv/guidance/reference``: reference pose (psi wrapped) and rate ``eta_dot_d``.
+    v_cmd, tau_cmd : NDArray[np.float64], shape (N, 5)
+        ``/auv/cmd_vel`` [m/s, rad/s] and ``/auv/wrench_cmd`` ``[X, Y, Z, M, N]`` [N, N m].
+    thrust, thrust_saturated : NDArray[np.float64], shape (N, 5)
+        Thrust [N] (``/auv/thrusters/setpoint``, else the thruster status) and the status's
+        saturation flags (0/1, NaN where missing).
+    current : NDArray[np.float64], shape (N, 3)
+        Injected NED ocean current [m/s].
+    wrench_dist, disturbance_estimate : NDArray[np.float64], shape (N, 5)
+        Injected disturbance wrench and the velocity controller's RBF estimate [N, N m].
+    guidance, velocity_status, thruster_status : dict[str, NDArray] or None
+        The raw status series on their own stamps (``t`` [s] added), None when absent.
+    manifest : dict or None
+        The run manifest, None when absent.
+    present, coverage : frozenset[str], dict[str, float]
+        Topics with messages; the fraction of the N samples each aligned topic filled.
+    truncated, notes : bool, list[str]
+        Only a prefix of a damaged bag was read; remarks of the reader and the alignment.
+    """
+
+    path: str
+    stamps_ns: NDArray[np.int64]
+    t: NDArray[np.float64]
+    eta: NDArray[np.float64]
+    nu: NDArray[np.float64]
+    eta_ref: NDArray[np.float64]
+    eta_ref_dot: NDArray[np.float64]
+    v_cmd: NDArray[np.float64]
+    tau_cmd: NDArray[np.float64]
+    thrust: NDArray[np.float64]
+    thrust_saturated: NDArray[np.float64]
+    current: NDArray[np.float64]
+    wrench_dist: NDArray[np.float64]
+    disturbance_estimate: NDArray[np.float64]
+    guidance: dict[str, NDArray] | None = None
+    velocity_status: dict[str, NDArray] | None = None
+    thruster_status: dict[str, NDArray] | None = None
+    manifest: dict | None = None
+    present: frozenset[str] = frozenset()
+    coverage: dict[str, float] = field(default_factory=dict)
+    truncated: bool = False
+    notes: list[str] = field(default_factory=list)
+
+    scenario = property(lambda self: _manifest_str(self.manifest, 'scenario'),
+                        doc="``manifest['scenario']`` (e.g. ``'case1_wave'``), or None.")
+    controller = property(lambda self: _manifest_str(self.manifest, 'controller'),
+                          doc="``manifest['controller']`` (e.g. ``'pd_pd'``), or None.")
+
+    @property
+    def label(self) -> str:
+        """``scenario/controller`` from the manifest, else the bag's name."""
+        if self.scenario and self.controller:
+            return f'{self.scenario}/{self.controller}'
+        return pathlib.Path(self.path).name
+
+    @classmethod
+    def from_bag(cls, path: str | pathlib.Path | BagContents, join: str = 'exact',
+                 hold_max: float = 1.0) -> RunData:
+        """Build the run from a bag path (or :func:`read_bag`'s result).
+
+        ``join`` (``'exact'`` or ``'hold'``) puts the topics other than the reference on the
+        sample stamps; ``hold_max`` [s] is the largest age of a held value. Raises
+        :class:`BagError` for an unreadable bag or one without odometry, ``ValueError`` for
+        an unknown ``join``.
+        """
+        if join not in ('exact', 'hold'):
+            raise ValueError(f"join must be 'exact' or 'hold', got {join!r}")
+        bag = path if isinstance(path, BagContents) else read_bag(path)
+        notes = list(bag.notes)
+        odom = bag.get(ODOM)
+        if odom is None or not len(odom):
+            raise BagError(f'{bag.path}: no {ODOM} messages (topics: {sorted(bag)})')
+        keep = _last_per_stamp(odom.stamps)
+        if keep.size < len(odom):
+            notes.append(f'{ODOM}: {len(odom) - keep.size} duplicate stamps (kept the last)')
+        stamps, n_odom = odom.stamps[keep], keep.size
+        eta, nu = odom.fields['eta'][keep], odom.fields['twist5'][keep]
+        if REFERENCE in bag:
+            ok = np.isin(stamps, bag[REFERENCE].stamps)
+            stamps, eta, nu = stamps[ok], eta[ok], nu[ok]
+            if stamps.size < n_odom:
+                notes.append(f'{n_odom - stamps.size} of {n_odom} odometry samples have no '
+                             'reference at the same stamp and were left out')
+        else:
+            notes.append(f'{REFERENCE} absent: eta_ref is NaN')
+        hold_ns = int(round(hold_max * 1e9))
+        coverage: dict[str, float] = {}
+
+        def aligned(topic: str, key: str, width: int, join_: str = join) -> NDArray:
+            series = bag.get(topic)
+            if series is None or key not in series.fields or not len(series):
+                coverage[topic] = 0.0
+                return np.full((stamps.size, width), np.nan)
+            values, ok = _align(stamps, series.stamps, series.fields[key], join_, hold_ns)
+            coverage[topic] = float(ok.mean()) if ok.size else 0.0
+            values = values.reshape(stamps.size, -1)
+            if values.shape[1] != width:
+                notes.append(f'{topic}.{key}: width {values.shape[1]}, expected {width}')
+                return np.full((stamps.size, width), np.nan)
+            return values
+
+        thrust = aligned(SETPOINT, 'effort', 5)
+        if coverage[SETPOINT] == 0.0 and THRUSTER_STATUS in bag:
+            thrust = aligned(THRUSTER_STATUS, 'thrust', 5)
+        return cls(
+            path=str(bag.path), stamps_ns=stamps, t=stamps.astype(float) * 1e-9,
+            eta=eta, nu=nu,
+            eta_ref=aligned(REFERENCE, 'eta', 5, 'exact'),
+            eta_ref_dot=aligned(REFERENCE, 'twist5', 5, 'exact'),
+            v_cmd=aligned(CMD_VEL, 'twist5', 5), tau_cmd=aligned(WRENCH_CMD, 'wrench5', 5),
+            thrust=thrust, thrust_saturated=aligned(THRUSTER_STATUS, 'saturated', 5),
+            current=aligned(CURRENT, 'linear', 3), wrench_dist=aligned(WRENCH_DIST, 'wrench5', 5),
+            disturbance_estimate=aligned(VELOCITY_STATUS, 'disturbance_estimate', 5),
+            guidance=_status_dict(bag.get(GUIDANCE_STATUS)),
+            velocity_status=_status_dict(bag.get(VELOCITY_STATUS)),
+            thruster_status=_status_dict(bag.get(THRUSTER_STATUS)),
+            manifest=bag.manifest(), present=frozenset(t for t, s in bag.items() if len(s)),
+            coverage=coverage, truncated=bag.truncated, notes=notes)
+
+
+def load_run(path: str | pathlib.Path, join: str = 'exact', hold_max: float = 1.0) -> RunData:
+    """Shorthand for :meth:`RunData.from_bag`."""
+    return RunData.from_bag(path, join=join, hold_max=hold_max)

@@ -25,7 +25,7 @@ def default_config_path(package: str, filename: str) -> str:
         path = os.path.join(get_package_share_directory(package), 'config', filename)
         if os.path.exists(path):
             return path
-    except (ImportError, LookupError, ValueError):
+    except (ImportError, LookupError, ValueError, OSError):
         pass
     root = repo_root()
     if root is not None and (root / 'config' / filename).exists():

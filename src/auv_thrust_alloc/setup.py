@@ -41,6 +41,7 @@ setup(
     entry_points={
         'console_scripts': [
             'allocator = auv_thrust_alloc.allocator_node:main',
+            'mock_driver = auv_thrust_alloc.mock_driver_node:main',
         ],
     },
 )

@@ -109,6 +109,8 @@ class BagWriter:
 
     def flush(self) -> None:
         """Push the file buffer to the OS (complete chunks survive a crash)."""
+        if self.closed:
+            return
         self._file.flush()
         self._last_flush = time.monotonic()
 

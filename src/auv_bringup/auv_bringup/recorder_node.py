@@ -68,7 +68,10 @@ class RecorderNode(Node):
         self.pub_ready = self.create_publisher(Bool, '/auv/recorder/ready',
                                                qos_for('/auv/recorder/ready'))
         self.ready = False
-        self.create_timer(0.05, self.check_ready, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(0.05, self.check_ready, clock=steady)
+        # Written chunks reach the OS within 0.2 s even when no message arrives.
+        self.create_timer(0.2, self.writer.flush, clock=steady)
         self.get_logger().info(f'recording {len(names)} topics to {cfg["output"]}')
 
     def _callback(self, name: str):

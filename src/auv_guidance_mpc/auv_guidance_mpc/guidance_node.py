@@ -78,7 +78,10 @@ class GuidanceNode(Node):
             self.rejections.reject('odometry', exc)
             return
         if self.last_ns is not None and ns <= self.last_ns:
-            return                                  # repeated (lockstep re-send) or old
+            if ns < self.last_ns:
+                self.rejections.reject('odometry', cv.MessageError(
+                    f'stamp went backwards ({ns} ns after {self.last_ns} ns)'))
+            return                                  # equal: a lockstep re-send
         self.last_ns = ns
         self.last_valid_clock = self.get_clock().now().nanoseconds
         if self.stale:

@@ -77,6 +77,8 @@ TOPICS: dict[str, Topic] = {t.name: t for t in (
           'thrust per thruster in JointState.effort [N], names in THRUSTER_NAMES order'),
     Topic('/auv/thrusters/status', 'std_msgs/msg/Float64MultiArray', 'command', 'allocator',
           'achieved wrench, shortfall and saturation flags of the allocation'),
+    Topic('/auv/thrusters/applied', 'sensor_msgs/msg/JointState', 'command', 'driver',
+          'thrust a driver applies [N] (effort), the driver contract of docs/DRIVERS.md'),
     Topic('/auv/armed', 'std_msgs/msg/Bool', 'latched', 'allocator',
           'true while thrust may be commanded'),
     Topic('/auv/recorder/ready', 'std_msgs/msg/Bool', 'latched', 'recorder',
@@ -86,7 +88,8 @@ TOPICS: dict[str, Topic] = {t.name: t for t in (
 )}
 
 #: Topics the recorder writes by default (everything but its own ready flag).
-RECORDED_TOPICS = tuple(name for name in TOPICS if name != '/auv/recorder/ready')
+RECORDED_TOPICS = tuple(name for name in TOPICS
+                        if name not in ('/auv/recorder/ready', '/auv/thrusters/applied'))
 
 
 def topic(name: str) -> Topic:

@@ -30,6 +30,21 @@ __all__ = [
 
 #: Largest roll [rad] accepted in a 5-DOF odometry message before it is rejected.
 MAX_ROLL = 1e-3
+#: Plausibility bounds: values beyond them are not a state or a command of this vehicle
+#: (top speed 2.6 m/s, thrusters 135 N) but a fault, and are rejected.
+MAX_POSITION = 1e5        # [m]
+MAX_SPEED = 20.0          # [m/s]
+MAX_RATE = 10.0           # [rad/s]
+MAX_FORCE = 1e4           # [N] and [N m]
+
+
+def _bounded(name: str, values: NDArray[np.float64], limit: float, unit: str
+             ) -> NDArray[np.float64]:
+    worst = float(np.max(np.abs(values))) if values.size else 0.0
+    if worst > limit:
+        raise MessageError(f'{name}: |value| {worst:g} {unit} exceeds the plausible '
+                           f'{limit:g} {unit}')
+    return values
 
 
 class MessageError(ValueError):
@@ -109,7 +124,8 @@ def odometry_from_msg(msg: Odometry, frame_id: str = WORLD_FRAME,
     _check_frame('odometry child', msg.child_frame_id, child_frame_id)
     p = msg.pose.pose.position
     q = msg.pose.pose.orientation
-    pos = _finite('odometry position', (p.x, p.y, p.z), 3)
+    pos = _bounded('odometry position', _finite('odometry position', (p.x, p.y, p.z), 3),
+                   MAX_POSITION, 'm')
     quat = _finite('odometry orientation', (q.x, q.y, q.z, q.w), 4)
     try:
         phi, theta, psi = quaternion_to_euler(*quat)
@@ -131,6 +147,8 @@ def _set_twist5(twist, nu: NDArray[np.float64]) -> None:
 def _get_twist5(name: str, twist) -> NDArray[np.float64]:
     vals = _finite(name, (twist.linear.x, twist.linear.y, twist.linear.z, twist.angular.x,
                           twist.angular.y, twist.angular.z), 6)
+    _bounded(f'{name} linear', vals[:3], MAX_SPEED, 'm/s')
+    _bounded(f'{name} angular', vals[3:], MAX_RATE, 'rad/s')
     return vals[[0, 1, 2, 4, 5]]
 
 
@@ -179,7 +197,8 @@ def wrench_from_msg(msg: WrenchStamped,
     """``WrenchStamped`` -> ``(ns, tau (5,))``; the roll moment is ignored."""
     _check_frame('wrench', msg.header.frame_id, frame_id)
     f, t = msg.wrench.force, msg.wrench.torque
-    vals = _finite('wrench', (f.x, f.y, f.z, t.x, t.y, t.z), 6)
+    vals = _bounded('wrench', _finite('wrench', (f.x, f.y, f.z, t.x, t.y, t.z), 6),
+                    MAX_FORCE, 'N (N m)')
     return stamp_to_ns(msg.header.stamp), vals[[0, 1, 2, 4, 5]]
 
 
@@ -209,7 +228,8 @@ def thrust_from_msg(msg: JointState, names: Sequence[str] = THRUSTER_NAMES
     if unknown or missing or len(got) != len(names):
         raise MessageError(f'thrust setpoint: unknown thrusters {unknown}, missing {missing} '
                            f'(expected {list(names)})')
-    effort = _finite('thrust setpoint effort', msg.effort, len(names))
+    effort = _bounded('thrust setpoint effort',
+                      _finite('thrust setpoint effort', msg.effort, len(names)), MAX_FORCE, 'N')
     index = {n: i for i, n in enumerate(got)}
     return stamp_to_ns(msg.header.stamp), np.array([effort[index[n]] for n in names])
 

@@ -53,6 +53,7 @@ class AllocatorNode(Node):
         self.cfg = cfg
         self.armed = bool(cfg['auto_arm'])
         self.last_wrench_ns: int | None = None       # ROS time of the last valid wrench
+        self.last_stamp: int | None = None           # stamp of the last valid wrench
         self.stale = False
         self.pub_setpoint = self.create_publisher(
             JointState, '/auv/thrusters/setpoint', qos_for('/auv/thrusters/setpoint'))
@@ -95,6 +96,11 @@ class AllocatorNode(Node):
         except cv.MessageError as exc:
             self.rejections.reject('wrench', exc)
             return
+        if self.last_stamp is not None and ns < self.last_stamp:
+            self.rejections.reject('wrench', cv.MessageError(
+                f'stamp went backwards ({ns} ns after {self.last_stamp} ns)'))
+            return
+        self.last_stamp = ns
         self.last_wrench_ns = self.get_clock().now().nanoseconds
         if self.stale:
             self.get_logger().info('wrench input resumed')

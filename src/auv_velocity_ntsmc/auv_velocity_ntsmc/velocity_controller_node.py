@@ -122,6 +122,9 @@ class VelocityControllerNode(Node):
             for old in [k for k in store if k < ns]:
                 store.pop(old)
         if self.last_ns is not None and ns <= self.last_ns:
+            if ns < self.last_ns:
+                self.rejections.reject('sample', cv.MessageError(
+                    f'stamp went backwards ({ns} ns after {self.last_ns} ns)'))
             return
         self.last_ns = ns
         self.last_input_clock = self.get_clock().now().nanoseconds

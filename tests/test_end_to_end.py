@@ -35,7 +35,7 @@ def odometry_independent(bag: pathlib.Path):
     out = {}
     (mcap_file,) = bag.glob('*.mcap')
     with open(mcap_file, 'rb') as f:
-        for _, channel, message in make_reader(f).iter_messages(topics=['/auv/odometry']):
+        for _, _channel, message in make_reader(f).iter_messages(topics=['/auv/odometry']):
             m = deserialize_message(message.data, Odometry)
             q = m.pose.pose.orientation
             theta = math.asin(max(-1.0, min(1.0, 2 * (q.w * q.y - q.z * q.x))))

@@ -40,6 +40,10 @@ NODES = (
 )
 
 
+#: Input timeout of the controllers and the allocator in real-time mode [s] (5 periods).
+REALTIME_TIMEOUT = 0.05
+
+
 def executable_path(package: str, executable: str) -> pathlib.Path:
     """``<prefix>/lib/<package>/<executable>``: the file ``ros2 run`` starts."""
     from ament_index_python.packages import get_package_prefix
@@ -127,6 +131,11 @@ def graph_parameters(params: dict[str, dict[str, Any]], bag: pathlib.Path | None
     for name in ('disturbance', 'allocator', 'velocity_controller', 'guidance'):
         out.setdefault(name, {})['use_sim_time'] = sim
     out['disturbance']['mode'] = 'lockstep' if sim else 'realtime'
+    if not sim:
+        # Real time: a dead input gives the safe output within a few 10 ms control periods.
+        out['guidance'].setdefault('odom_timeout', REALTIME_TIMEOUT)
+        out['velocity_controller'].setdefault('input_timeout', REALTIME_TIMEOUT)
+        out['allocator'].setdefault('wrench_timeout', REALTIME_TIMEOUT)
     plant = out.setdefault('plant', {})
     plant['mode'] = mode
     plant['lockstep.wait_subscribers'] = 2 + (bag is not None)

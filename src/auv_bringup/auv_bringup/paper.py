@@ -23,11 +23,9 @@ import pathlib
 import sys
 import time
 
+from auv_bringup.scenario import load_controller, load_scenario, PAPER_CONTROLLERS, PAPER_SCENARIOS
 from auv_msgs_py.config_io import ConfigError
 from auv_msgs_py.shared import repo_root
-
-from auv_bringup.scenario import (load_controller, load_scenario, PAPER_CONTROLLERS,
-                                  PAPER_SCENARIOS)
 
 __all__ = ['main', 'EXTRA_CONTROLLERS']
 

@@ -33,7 +33,7 @@ import time
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.linalg import solve_triangular
+from scipy.linalg.lapack import dpotrf, dtrtrs
 
 __all__ = ['PsoConfig', 'PsoResult', 'ParticleSwarm', 'QuadraticPenaltyFitness',
            'PSO_VARIANTS']
@@ -160,6 +160,30 @@ class PsoResult:
 Fitness = Callable[[NDArray[np.float64]], NDArray[np.float64]]
 
 
+class _Workspace:
+    """Buffers of one swarm shape (D, N, n_iter), reused from solve to solve.
+
+    Reusing them saves the allocation (and the page faults) of the 1.6 MB random slab of the
+    paper's swarm on every MPC step. ``x_aug`` holds the positions in its first ``D`` rows and
+    ones in the last, the input of :meth:`QuadraticPenaltyFitness.swarm_kernel`.
+    """
+
+    def __init__(self, dim: int, n: int, n_iter: int) -> None:
+        self.rand = np.empty((2 * n_iter + 2, dim, n))
+        self.x_aug = np.empty((dim + 1, n))
+        self.x_aug[dim] = 1.0
+        self.x = self.x_aug[:dim]
+        self.x_view = self.x.T
+        self.x_view.flags.writeable = False
+        self.x_raw = np.empty((dim, n))
+        self.keep = np.empty((dim, n))
+        self.diff = np.empty((3, dim, n))
+        self.cost = np.empty(n)
+        self.pcost = np.empty(n)
+        self.better = np.empty(n, dtype=bool)
+        self.weight = np.empty(n)
+
+
 class ParticleSwarm:
     """Box-constrained swarm minimiser ``min E(x), lb <= x <= ub`` (spec 6.5).
 
@@ -168,6 +192,13 @@ class ParticleSwarm:
     config : PsoConfig
     rng : numpy.random.Generator
         Seeded generator; the only source of randomness.
+
+    Notes
+    -----
+    The hot loop is about twenty in-place ufunc calls per iteration on (D, N) arrays; with
+    a :class:`QuadraticPenaltyFitness` the whole swarm is evaluated by one matrix product
+    on preallocated buffers (:meth:`QuadraticPenaltyFitness.swarm_kernel`), any other
+    fitness is called with the (N, D) view and checked.
     """
 
     def __init__(self, config: PsoConfig, rng: np.random.Generator) -> None:
@@ -177,6 +208,16 @@ class ParticleSwarm:
             raise ValueError(f'rng: expected a seeded numpy.random.Generator, got {rng!r}')
         self.config = config
         self.rng = rng
+        self._workspaces: dict[tuple[int, int, int], _Workspace] = {}
+
+    def _workspace(self, dim: int, n: int, n_iter: int) -> _Workspace:
+        key = (dim, n, n_iter)
+        ws = self._workspaces.get(key)
+        if ws is None:
+            if len(self._workspaces) >= 4:  # a few shapes at most (D changes rarely)
+                self._workspaces.clear()
+            ws = self._workspaces[key] = _Workspace(dim, n, n_iter)
+        return ws
 
     def minimize(self, fitness: Fitness, lb: ArrayLike, ub: ArrayLike,
                  x0: ArrayLike | None = None) -> PsoResult:
@@ -186,7 +227,8 @@ class ParticleSwarm:
         ----------
         fitness : callable
             ``fitness(X) -> E`` with ``X`` of shape (N, D) (a read-only view; do not keep it)
-            and ``E`` of shape (N,), finite. Called ``n_iter + 1`` times.
+            and ``E`` of shape (N,), finite. Called ``n_iter + 1`` times. A
+            :class:`QuadraticPenaltyFitness` is evaluated through its fast swarm kernel.
         lb, ub : array_like, shape (D,)
             Finite box, ``lb <= ub`` (``lb == ub`` fixes a coordinate).
         x0 : array_like, shape (D,), optional
@@ -206,100 +248,118 @@ class ParticleSwarm:
         if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(lo <= hi)):
             raise ValueError('lb, ub: expected finite bounds with lb <= ub')
         dim, n, n_iter = lo.size, cfg.n_particles, cfg.n_iter
-        lo_c, hi_c, span = lo[:, None], hi[:, None], (hi - lo)[:, None]
-
-        # One draw for the whole solve: slabs 0, 1 initialise x and V, then (r1, r2) per iter.
-        rand = self.rng.random((2 * n_iter + 2, dim, n))
-        x = rand[0]
-        x *= span
-        x += lo_c
+        start = None
         if x0 is not None:
             start = np.asarray(x0, dtype=float)
             if start.shape != (dim,) or not np.all(np.isfinite(start)):
                 raise ValueError(f'x0: expected a finite array of shape ({dim},), '
                                  f'got shape {start.shape}')
+        kernel = None
+        if isinstance(fitness, QuadraticPenaltyFitness) and fitness.dim == dim:
+            kernel, shift = fitness.swarm_kernel(n)
+        else:
+            shift = 0.0
+        ws = self._workspace(dim, n, n_iter)
+        lo_c, span = lo[:, None], (hi - lo)[:, None]
+
+        # One draw for the whole solve: slabs 0, 1 initialise x and V, then (r1, r2) per iter.
+        rand = ws.rand
+        self.rng.random(out=rand)
+        x, x_aug, x_view = ws.x, ws.x_aug, ws.x_view
+        np.multiply(rand[0], span, out=x)
+        x += lo_c
+        if start is not None:
             x[:, 0] = np.clip(start, lo, hi)
         vel = rand[1]
         vel -= 0.5
         vel *= 2.0 * cfg.v_init_frac * span
         coef = rand[2:].reshape(n_iter, 2, dim, n)
-        scale = np.array([cfg.c1, cfg.c2])[:, None, None]
+        c1, c2 = cfg.c1, cfg.c2
         if cfg.variant == 'constriction':
-            scale = scale * cfg.chi
-        coef *= scale
+            c1, c2 = c1 * cfg.chi, c2 * cfg.chi
+        if c1 == c2:
+            coef *= c1
+        else:
+            coef *= np.array([c1, c2])[:, None, None]
 
-        x_view = x.T
-        x_view.flags.writeable = False
-        cost = self._evaluate(fitness, x_view, n)
-        stacked = np.empty((2, dim, n))  # [personal bests; global best broadcast]
-        pbest, gbest = stacked[0], stacked[1]
-        pbest[...] = x
-        pcost = cost.copy()
+        cost, pcost = ws.cost, ws.pcost
+        if kernel is not None:
+            kernel(x_aug, cost)
+        else:
+            np.copyto(cost, self._evaluate(fitness, x_view, n))
+        pbest = x.copy()
+        pcost[...] = cost
         i_best = int(pcost.argmin())
         gcost = float(pcost[i_best])
-        gbest[...] = pbest[:, i_best:i_best + 1]
+        gbest = pbest[:, i_best:i_best + 1].copy()
 
-        diff = np.empty((2, dim, n))
-        d_cog, d_soc = diff[0], diff[1]
-        x_raw = np.empty((dim, n))
-        hit = np.empty((dim, n), dtype=bool)
-        better = np.empty(n, dtype=bool)
-        weight = np.empty(n)
+        diff, x_raw, keep, better, weight = ws.diff, ws.x_raw, ws.keep, ws.better, ws.weight
+        # velocity terms [c1 r1 (p - x); c2 r2 (g - x); w V], summed by one reduce
+        d_cog, d_soc, d_inert, d_rand = diff[0], diff[1], diff[2], diff[:2]
         # full-size bounds: same-shape ufuncs are faster than column broadcasts
         lo_f = np.repeat(lo_c, n, axis=1)
-        hi_f = np.repeat(hi_c, n, axis=1)
+        hi_f = np.repeat(hi[:, None], n, axis=1)
         clamp = cfg.v_clamp_frac is not None
         if clamp:
             v_hi = np.repeat(cfg.v_clamp_frac * span, n, axis=1)
             v_lo = -v_hi
         w_lo, w_hi, inv_n = cfg.w_min, cfg.w_max, 1.0 / n
-        variant = cfg.variant
-        inertia = cfg.chi if variant == 'constriction' else cfg.w
-        history = [gcost]
+        apso = cfg.variant == 'apso'
+        inertia = cfg.chi if cfg.variant == 'constriction' else cfg.w
+        min_of, sum_of = np.minimum.reduce, np.add.reduce
+        multiply, add, subtract = np.multiply, np.add, np.subtract
+        minimum, maximum = np.minimum, np.maximum
+        early, window, tol = cfg.early_stop, cfg.early_stop_window, cfg.early_stop_tol
+        history = [gcost + shift]
         iterations, message = 0, 'maximum number of iterations reached'
         for k in range(n_iter):
             # inertia (eq. 29 for apso) and velocity update (eq. 30)
-            if variant == 'apso':
-                e_min = np.minimum.reduce(cost)
-                spread = np.add.reduce(cost) * inv_n - e_min
+            if apso:
+                e_min = float(min_of(cost))
+                spread = float(sum_of(cost)) * inv_n - e_min
                 if spread > 1e-12:
                     gain = (w_hi - w_lo) / spread
-                    np.multiply(cost, gain, out=weight)
-                    weight += w_lo - e_min * gain
-                    np.minimum(weight, w_hi, out=weight)
+                    multiply(cost, gain, out=weight)
+                    add(weight, w_lo - e_min * gain, out=weight)
+                    minimum(weight, w_hi, out=weight)
                 else:
                     weight.fill(w_lo)
-                vel *= weight
+                multiply(vel, weight, out=d_inert)
             else:  # constant inertia w, or chi V + chi c r (.) (coef holds chi c1, chi c2)
-                vel *= inertia
-            np.subtract(stacked, x, out=diff)
-            diff *= coef[k]
-            vel += d_cog
-            vel += d_soc
+                multiply(vel, inertia, out=d_inert)
+            subtract(pbest, x, out=d_cog)
+            subtract(gbest, x, out=d_soc)
+            multiply(d_rand, coef[k], out=d_rand)
+            sum_of(diff, axis=0, out=vel)
             if clamp:
-                np.minimum(vel, v_hi, out=vel)
-                np.maximum(vel, v_lo, out=vel)
-            # position update (eq. 31) with absorbing walls (6.4)
-            np.add(x, vel, out=x_raw)
-            np.minimum(x_raw, hi_f, out=x)
-            np.maximum(x, lo_f, out=x)
-            np.not_equal(x, x_raw, out=hit)
-            np.putmask(vel, hit, 0.0)
-            cost = self._evaluate(fitness, x_view, n)
+                minimum(vel, v_hi, out=vel)
+                maximum(vel, v_lo, out=vel)
+            # position update (eq. 31) with absorbing walls (6.4): V_d = 0 where x_d was clipped
+            add(x, vel, out=x_raw)
+            minimum(x_raw, hi_f, out=x)
+            maximum(x, lo_f, out=x)
+            np.equal(x, x_raw, out=keep)
+            multiply(vel, keep, out=vel)
+            if kernel is not None:
+                kernel(x_aug, cost)
+            else:
+                np.copyto(cost, self._evaluate(fitness, x_view, n))
             np.less(cost, pcost, out=better)
-            np.copyto(pbest, np.where(better, x, pbest))
-            np.minimum(pcost, cost, out=pcost)
+            pbest = np.where(better, x, pbest)
+            minimum(pcost, cost, out=pcost)
             i_best = int(pcost.argmin())
             if pcost[i_best] < gcost:
                 gcost = float(pcost[i_best])
-                gbest[...] = pbest[:, i_best:i_best + 1]
+                gbest = pbest[:, i_best:i_best + 1].copy()
             iterations = k + 1
-            history.append(gcost)
-            if cfg.early_stop and k + 1 >= cfg.early_stop_window:
-                old = history[-1 - cfg.early_stop_window]
-                if old - gcost <= cfg.early_stop_tol * max(abs(old), 1e-300):
-                    message = f'early stop: no progress over {cfg.early_stop_window} iterations'
-                    break
+            if early:
+                history.append(gcost + shift)
+                if k + 1 >= window:
+                    old = history[-1 - window]
+                    if old - history[-1] <= tol * max(abs(old), 1e-300):
+                        message = f'early stop: no progress over {window} iterations'
+                        break
+        gcost += shift
         return PsoResult(x=gbest[:, 0].copy(), cost=gcost, iterations=iterations,
                          n_evaluations=n * (iterations + 1), success=bool(np.isfinite(gcost)),
                          message=message, solve_time_s=time.perf_counter() - t_start)
@@ -321,10 +381,12 @@ class QuadraticPenaltyFitness:
     factor ``H = L L^T`` and ``b = L^-1 f`` both parts are sums of squares::
 
         E = || Y ||^2 + const - 1/2 b^T b,
-        Y = [ sqrt(1/2) (L^T x + b) ;  relu(| sqrt(rho) (A x - c) | - sqrt(rho) h) ]
+        Y = [ sqrt(1/2) (L^T x + b) ;  relu(sqrt(rho) (A x - upper)) ;
+              relu(sqrt(rho) (lower - A x)) ]
 
-    (row centre ``c`` and half-width ``h``), so one matrix product ``M X^T`` for the whole
-    swarm and a few in-place ufuncs give every particle's fitness.
+    (at most one of the two row terms is non-zero since ``lower <= upper``), so one matrix
+    product ``W [X^T; 1]`` for the whole swarm, a relu on the row part, a square and a sum
+    give every particle's fitness.
 
     Parameters
     ----------
@@ -349,14 +411,13 @@ class QuadraticPenaltyFitness:
         f = np.asarray(f, dtype=float)
         if f.shape != (dim,):
             raise ValueError(f'f: expected shape ({dim},), got shape {f.shape}')
-        try:
-            chol = np.linalg.cholesky(0.5 * (H + H.T))
-        except np.linalg.LinAlgError as exc:
-            raise ValueError('H: expected a symmetric positive definite matrix') from exc
-        b = solve_triangular(chol, f, lower=True)
-        rows = [math.sqrt(0.5) * chol.T]
-        offset = [math.sqrt(0.5) * b]
-        self.n_rows = 0
+        sym = H + H.T
+        sym *= 0.5
+        chol, info = dpotrf(sym, lower=1, clean=1)
+        if info != 0 or not np.all(np.isfinite(chol)):
+            raise ValueError('H: expected a symmetric positive definite matrix')
+        b, _ = dtrtrs(chol, f, lower=1)
+        m = 0
         if A is not None:
             A = np.asarray(A, dtype=float).reshape(-1, dim)
             lower = np.asarray(lower, dtype=float)
@@ -368,16 +429,21 @@ class QuadraticPenaltyFitness:
                     and np.all(lower <= upper)):
                 raise ValueError('lower, upper: expected finite bounds with lower <= upper')
             root = math.sqrt(_positive('penalty', penalty))
-            rows.append(root * A)
-            offset.append(-root * 0.5 * (lower + upper))
-            self._half = (root * 0.5 * (upper - lower))[:, None]
-            self.n_rows = m
+        # W = [sqrt(1/2) [L^T, b]; root [A, -upper]; root [-A, lower]], shape (D + 2m, D + 1)
+        W = np.empty((dim + 2 * m, dim + 1))
+        half = math.sqrt(0.5)
+        np.multiply(chol.T, half, out=W[:dim, :dim])
+        np.multiply(b, half, out=W[:dim, dim])
+        if m:
+            np.multiply(A, root, out=W[dim:dim + m, :dim])
+            np.multiply(upper, -root, out=W[dim:dim + m, dim])
+            np.negative(W[dim:dim + m], out=W[dim + m:])
+            W[dim + m:, dim] = root * lower
         self.dim = dim
-        self._MT = np.ascontiguousarray(np.vstack(rows))
-        self._offset = np.concatenate(offset)[:, None]
-        self._const = float(const) - 0.5 * float(b @ b)
-        self._ones = np.ones(self._MT.shape[0])
-        self._buffers: dict[int, tuple] = {}
+        self.n_rows = m
+        self._W = W
+        self._shift = float(const) - 0.5 * float(b @ b)
+        self._ones = np.ones(W.shape[0])
 
     def __call__(self, X: ArrayLike) -> NDArray[np.float64]:
         """Fitness of each row of ``X`` (N, D) -> (N,); a 1-D ``x`` (D,) gives shape (1,)."""
@@ -386,23 +452,44 @@ class QuadraticPenaltyFitness:
             X = X[None, :]
         if X.ndim != 2 or X.shape[1] != self.dim:
             raise ValueError(f'X: expected shape (N, {self.dim}), got shape {X.shape}')
-        n = X.shape[0]
-        cached = self._buffers.get(n)
-        if cached is None:  # per swarm size: output buffer and full-size offsets
-            rows = self._MT.shape[0]
-            cached = self._buffers[n] = (np.empty((rows, n)),
-                                         np.repeat(self._offset, n, axis=1),
-                                         np.repeat(self._half, n, axis=1)
-                                         if self.n_rows else None)
-        buf, offset, half = cached
-        np.matmul(self._MT, X.T, out=buf)
-        buf += offset
+        W, dim = self._W, self.dim
+        buf = W[:, :dim] @ X.T
+        buf += W[:, dim:]
         if self.n_rows:
-            viol = buf[self.dim:]
-            np.abs(viol, out=viol)
-            viol -= half
-            np.maximum(viol, 0.0, out=viol)
+            np.maximum(buf[dim:], 0.0, out=buf[dim:])
         np.square(buf, out=buf)
         out = self._ones @ buf
-        out += self._const
+        out += self._shift
         return out
+
+    def swarm_kernel(self, n: int) -> tuple[Callable[[NDArray[np.float64],
+                                                      NDArray[np.float64]], None], float]:
+        """Evaluator of a dimension-major swarm of ``n`` particles, used by
+        :class:`ParticleSwarm`.
+
+        Parameters
+        ----------
+        n : int
+            Swarm size.
+
+        Returns
+        -------
+        evaluate : callable
+            ``evaluate(x_aug, out)``: ``x_aug`` of shape (D + 1, n) holds the positions in
+            its first ``D`` rows and ones in the last; writes ``E(x) - shift`` into ``out``
+            (n,). No checks, no allocation.
+        shift : float
+            The constant left out of ``evaluate`` (it changes no comparison).
+        """
+        W, dim, ones = self._W, self.dim, self._ones
+        buf = np.empty((W.shape[0], n))
+        rows = buf[dim:] if self.n_rows else None
+        matmul, maximum, square = np.matmul, np.maximum, np.square
+
+        def evaluate(x_aug: NDArray[np.float64], out: NDArray[np.float64]) -> None:
+            matmul(W, x_aug, out=buf)
+            if rows is not None:
+                maximum(rows, 0.0, out=rows)
+            square(buf, out=buf)
+            matmul(ones, buf, out=out)
+        return evaluate, self._shift

@@ -34,7 +34,13 @@ def run_node(factory: Callable[[], object], args: list[str] | None = None) -> in
     from rclpy.executors import ExternalShutdownException
 
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    rclpy.init(args=args)
+    try:
+        rclpy.init(args=args)
+    except Exception as exc:  # rcl's errors for bad --ros-args / parameter files
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        print(f'[startup error] cannot start: bad command line or parameter file: {first}',
+              file=sys.stderr, flush=True)
+        return 2
     node = None
     status = 0
     try:

@@ -1,0 +1,212 @@
+"""Fault injection on the real-time graph (separate processes over DDS on loopback).
+
+Faults: the guidance node killed and restarted mid-run, a 1 kHz flood of malformed wrenches,
+odometry stopping (plant killed), a thruster stuck at zero, corrupt parameter files. The
+graph keeps running where it should and the thrust reaches the safe output (zero) within a
+bounded time; every number measured here is printed in the summary line.
+"""
+
+import dataclasses
+import signal
+import time
+
+from graph_util import ros_context, start_node, stop
+import numpy as np
+import pytest
+
+from auv_bringup.launcher import graph_parameters, NODES, REALTIME_TIMEOUT
+from auv_bringup.scenario import load_controller, load_scenario, node_parameters
+
+pytestmark = pytest.mark.graph
+
+#: Longest accepted time from a fault to zero thrust [s]: the timeouts of the two stages
+#: (velocity controller, allocator), their watchdog periods and scheduling slack.
+SAFE_WITHIN = 4 * REALTIME_TIMEOUT + 0.3
+
+
+class Probe:
+    """Test-side node: records setpoints and statuses with their wall arrival time."""
+
+    def __init__(self, ctx):
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+
+        from auv_msgs_py import conversions as cv
+        from auv_msgs_py.qos import qos_for
+
+        self.cv = cv
+        self.node = Node('fault_probe', context=ctx)
+        self.setpoints = []
+        self.node.create_subscription(
+            cv.JointState, '/auv/thrusters/setpoint',
+            lambda m: self.setpoints.append((time.monotonic(), cv.thrust_from_msg(m)[1])),
+            qos_for('/auv/thrusters/setpoint'))
+        self.pub_wrench = self.node.create_publisher(cv.WrenchStamped, '/auv/wrench_cmd',
+                                                     qos_for('/auv/wrench_cmd'))
+        self.ex = SingleThreadedExecutor(context=ctx)
+        self.ex.add_node(self.node)
+
+    def spin(self, seconds):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.ex.spin_once(timeout_sec=0.002)
+
+    def wait_for(self, predicate, timeout):
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if predicate():
+                return True
+            self.ex.spin_once(timeout_sec=0.01)
+        return predicate()
+
+    def thrusting_since(self, t0):
+        return any(t > t0 and np.any(np.abs(a) > 1e-9) for t, a in self.setpoints)
+
+    def zero_after(self, t0):
+        """Time from t0 to the first all-zero setpoint after which no thrust follows."""
+        later = [(t, a) for t, a in self.setpoints if t > t0]
+        for i, (t, a) in enumerate(later):
+            if not np.any(a) and all(not np.any(b) for _, b in later[i:]):
+                return t - t0
+        return None
+
+    def close(self):
+        self.ex.shutdown()
+        self.node.destroy_node()
+
+
+def start_graph(tmp_path, params):
+    procs = {}
+    for name, package, exe in NODES:
+        if name in params:
+            procs[name] = start_node(package, exe, name, params[name], tmp_path)
+    return procs
+
+
+def test_faults_on_the_realtime_graph(tmp_path):
+    scenario = dataclasses.replace(load_scenario('case1_none'), duration=600.0)
+    params = graph_parameters(node_parameters(scenario, load_controller('mpc_qp_ntsmc'),
+                                              'realtime'), None, None, 'realtime')
+    procs = start_graph(tmp_path, params)
+    summary = {}
+    try:
+        with ros_context() as ctx:
+            probe = Probe(ctx)
+            assert probe.wait_for(lambda: probe.thrusting_since(0.0), 30.0), 'no thrust'
+            # 1. guidance killed: zero thrust, then restart and resume
+            t_kill = time.monotonic()
+            procs['guidance'].send_signal(signal.SIGKILL)
+            procs['guidance'].wait(10)
+            probe.spin(1.0)
+            summary['guidance_killed_to_zero_s'] = probe.zero_after(t_kill)
+            assert summary['guidance_killed_to_zero_s'] is not None
+            assert summary['guidance_killed_to_zero_s'] <= SAFE_WITHIN
+            t_restart = time.monotonic()
+            procs['guidance'] = start_node('auv_guidance_mpc', 'guidance', 'guidance',
+                                           params['guidance'], tmp_path,
+                                           log=tmp_path / 'guidance2.log')
+            assert probe.wait_for(lambda: probe.thrusting_since(t_restart), 30.0)
+            summary['guidance_restart_to_thrust_s'] = next(
+                t for t, a in probe.setpoints if t > t_restart and np.any(a)) - t_restart
+            # 2. a 1 kHz flood of malformed wrenches for 1 s: rejected, the graph runs on
+            bad = probe.cv.wrench_to_msg(0, np.zeros(5))
+            bad.wrench.force.x = float('nan')
+            t_flood = time.monotonic()
+            sent = 0
+            while time.monotonic() - t_flood < 1.0:
+                probe.pub_wrench.publish(bad)
+                sent += 1
+                while time.monotonic() < t_flood + sent * 1e-3:   # paced at 1 kHz
+                    probe.ex.spin_once(timeout_sec=0.0)
+            probe.spin(0.5)
+            summary['flood_messages'] = sent
+            assert all(p.poll() is None for p in procs.values()), 'a node died in the flood'
+            assert probe.thrusting_since(t_flood + 1.2)
+            # 3. odometry stops (plant killed): zero thrust
+            t_stop = time.monotonic()
+            procs['plant'].send_signal(signal.SIGKILL)
+            procs['plant'].wait(10)
+            probe.spin(1.0)
+            summary['odometry_lost_to_zero_s'] = probe.zero_after(t_stop)
+            assert summary['odometry_lost_to_zero_s'] is not None
+            assert summary['odometry_lost_to_zero_s'] <= SAFE_WITHIN
+            probe.close()
+        alive = [n for n, p in procs.items() if n != 'plant' and p.poll() is not None]
+        assert not alive, f'{alive} exited during the faults'
+    finally:
+        codes = {n: stop(p) for n, p in procs.items()}
+    assert all(codes[n] in (0, -2) for n in codes if n != 'plant'), codes
+    alloc_log = (tmp_path / 'allocator.log').read_text()
+    flood_lines = alloc_log.count('rejected wrench: wrench: contains NaN')
+    summary['flood_log_lines'] = flood_lines
+    assert 1 <= flood_lines <= 5                      # throttled, not one line per message
+    print('fault summary:', summary)
+
+
+def test_thruster_stuck_at_zero_is_reported(tmp_path):
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+
+    from auv_msgs_py import conversions as cv
+    from auv_msgs_py.qos import qos_for
+
+    proc = start_node('auv_thrust_alloc', 'allocator', 'allocator',
+                      {'auto_arm': True, 'enabled': [True, True, False, True, True]}, tmp_path)
+    got = []
+    try:
+        with ros_context() as ctx:
+            node = Node('stuck_probe', context=ctx)
+            pub = node.create_publisher(cv.WrenchStamped, '/auv/wrench_cmd',
+                                        qos_for('/auv/wrench_cmd'))
+            node.create_subscription(cv.Float64MultiArray, '/auv/thrusters/status',
+                                     lambda m: got.append(cv.status_from_msg(m)),
+                                     qos_for('/auv/thrusters/status'))
+            ex = SingleThreadedExecutor(context=ctx)
+            ex.add_node(node)
+            end = time.monotonic() + 20
+            while not got and time.monotonic() < end:
+                pub.publish(cv.wrench_to_msg(1, [0.0, 40.0, 0.0, 0.0, 10.0]))
+                ex.spin_once(timeout_sec=0.05)
+            ex.shutdown()
+            node.destroy_node()
+    finally:
+        stop(proc)
+    status = got[0]
+    assert status['degraded'][0] == 1.0
+    assert status['thrust'][2] == 0.0                        # the stuck one holds 0 N
+    np.testing.assert_allclose(status['tau_achieved'][4], 10.0, atol=1e-9)  # yaw kept exact
+    assert status['shortfall'][1] > 0.0                      # sway force sacrificed
+
+
+@pytest.mark.parametrize('node, package, exe, params, text', [
+    ('guidance', 'auv_guidance_mpc', 'guidance', {'method': 'lqr'}, "method: expected 'mpc'"),
+    ('guidance', 'auv_guidance_mpc', 'guidance', {'trajectory.kind': 'spiral'}, 'spiral'),
+    ('velocity_controller', 'auv_velocity_ntsmc', 'velocity_controller',
+     {'ntsmc.alpha': 4}, 'alpha'),
+    ('velocity_controller', 'auv_velocity_ntsmc', 'velocity_controller', {'law': 'magic'},
+     'law: expected one of'),
+    ('allocator', 'auv_thrust_alloc', 'allocator', {'saturation': 'wild'}, 'mode'),
+    ('disturbance', 'auv_dynamics', 'disturbance', {'kind': 'tornado'}, "'tornado'"),
+])
+def test_bad_parameters_stop_startup_with_a_named_message(tmp_path, node, package, exe,
+                                                          params, text):
+    proc = start_node(package, exe, node, params, tmp_path)
+    assert proc.wait(30) == 2
+    log = (tmp_path / f'{node}.log').read_text()
+    assert '[startup error]' in log and text in log and 'Traceback' not in log
+
+
+def test_corrupt_parameter_file_is_refused(tmp_path):
+    import subprocess
+
+    from graph_util import executable, ROOT, ros_env
+
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('plant:\n  ros__parameters:\n    dt: [0.01\n')
+    proc = subprocess.run(['bash', '-c', f'source "{ROOT}/env.sh" && exec '
+                           f'"{executable("auv_dynamics", "plant")}" --ros-args '
+                           f'--params-file {bad}'], env=ros_env(), capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode == 2
+    out = proc.stdout + proc.stderr
+    assert '[startup error]' in out and 'Traceback' not in out

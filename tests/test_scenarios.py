@@ -7,9 +7,15 @@ import sys
 from graph_util import ROOT
 import pytest
 
-from auv_bringup.scenario import (list_controllers, list_scenarios, load_controller,
-                                  load_scenario, node_parameters, PAPER_CONTROLLERS,
-                                  PAPER_SCENARIOS)
+from auv_bringup.scenario import (
+    list_controllers,
+    list_scenarios,
+    load_controller,
+    load_scenario,
+    node_parameters,
+    PAPER_CONTROLLERS,
+    PAPER_SCENARIOS,
+)
 from auv_msgs_py.config_io import ConfigError
 
 
@@ -86,3 +92,21 @@ def test_paper_quick(tmp_path):
     tables = (tmp_path / 'tables.md').read_text()
     assert '| pd_pd | ours |' in tables and 'Table 3' in tables
     assert (tmp_path / 'case1_none' / 'overlay_path3d.png').stat().st_size > 1000
+
+
+def test_paper_literal_moment_bounds_need_the_vehicle_without_munk_moments(tmp_path):
+    """Spec 2.9: +-20 N m with the full C_A loses pitch; with C_A = 0 it tracks."""
+    import dataclasses
+
+    from auv_bringup.run import run_one
+
+    controller = load_controller('mpc_apso_ntsmc_paper_literal')
+    full = run_one(load_scenario('case1_none'), controller, 'inprocess', tmp_path / 'full',
+                   figures=False, progress=False)
+    assert full['lost_control'] and 'theta' in full['lost_control']
+    literal = dataclasses.replace(load_scenario('case1_none_paper_literal'), duration=40.0)
+    assert literal.vehicle.endswith('vehicle_paper_literal.yaml')
+    ok = run_one(literal, controller, 'inprocess', tmp_path / 'literal', figures=False,
+                 progress=False)
+    assert ok['lost_control'] is None
+    assert ok['mae_after_20s']['theta'] < 0.2 and ok['mae_after_20s']['z'] < 0.5

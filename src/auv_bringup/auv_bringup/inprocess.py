@@ -33,7 +33,7 @@ from auv_dynamics.disturbance import make_disturbance
 from auv_dynamics.disturbance_config import PARAMS as DIST_PARAMS
 from auv_dynamics.disturbance_config import spec_from_params
 from auv_dynamics.params import load_vehicle_file
-from auv_dynamics.plant import Plant
+from auv_dynamics.plant import PitchLimitExceeded, Plant
 from auv_dynamics.plant_config import PARAMS as PLANT_PARAMS
 from auv_guidance_mpc.core import GuidanceCore
 from auv_guidance_mpc.node_config import PARAMS as GUIDANCE_PARAMS
@@ -71,6 +71,7 @@ class InProcessRun:
     t: np.ndarray
     eta: np.ndarray
     nu: np.ndarray
+    lost: str = ''
 
 
 def run_inprocess(params: dict[str, dict[str, Any]], bag: str | pathlib.Path | None,
@@ -103,8 +104,8 @@ def run_inprocess(params: dict[str, dict[str, Any]], bag: str | pathlib.Path | N
                                                                   params['disturbance'])))
     guidance = GuidanceCore(guidance_settings(with_defaults(GUIDANCE_PARAMS,
                                                             params['guidance'])))
-    velocity = VelocityCore(velocity_settings(
-        with_defaults(VELOCITY_PARAMS, params['velocity_controller']), vehicle_file))
+    vel_cfg = with_defaults(VELOCITY_PARAMS, params['velocity_controller'])
+    velocity = VelocityCore(velocity_settings(vel_cfg, vel_cfg['vehicle_file'] or vehicle_file))
     alloc_cfg = with_defaults(ALLOC_PARAMS, params.get('allocator', {}))
     allocator = allocator_from_params(alloc_cfg, thrusters)
     armed = bool(alloc_cfg['auto_arm'])
@@ -125,6 +126,7 @@ def run_inprocess(params: dict[str, dict[str, Any]], bag: str | pathlib.Path | N
             writer.write(topic, ns, serialize_message(msg))
 
     t_log, eta_log, nu_log = [], [], []
+    lost = ''
     wall0 = time.perf_counter()
     try:
         for n in range(steps + 1):
@@ -154,7 +156,11 @@ def run_inprocess(params: dict[str, dict[str, Any]], bag: str | pathlib.Path | N
                 status_fields(ns, thrust, result, allocator, armed, False)))
             if n == steps:       # the graph answers the last state too; the plant stops
                 break
-            plant.step(B @ np.clip(thrust, t_lo, t_hi), sample.current_ned, sample.wrench)
+            try:
+                plant.step(B @ np.clip(thrust, t_lo, t_hi), sample.current_ned, sample.wrench)
+            except (PitchLimitExceeded, FloatingPointError) as exc:
+                lost = f'simulation lost: {exc}'       # as the plant node ends its run
+                break
             if progress is not None and n % 100 == 0:
                 progress(n / steps)
     finally:
@@ -164,4 +170,4 @@ def run_inprocess(params: dict[str, dict[str, Any]], bag: str | pathlib.Path | N
         progress(1.0)
     return InProcessRun(None if bag is None else pathlib.Path(bag), steps,
                         time.perf_counter() - wall0, np.array(t_log), np.array(eta_log),
-                        np.array(nu_log))
+                        np.array(nu_log), lost)

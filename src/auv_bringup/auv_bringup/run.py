@@ -129,10 +129,12 @@ def run_one(scenario: Scenario, controller: Controller, mode: str, out: pathlib.
     (out / 'manifest.json').write_text(json.dumps(man, indent=2, default=str))
     bar = _Progress(f'{scenario.name} / {controller.name} ({mode})', progress)
     wall0 = time.monotonic()
+    lost = ''
     if mode == 'inprocess':
         from auv_bringup.inprocess import run_inprocess
 
-        run_inprocess(params, out / 'bag', json.dumps(man, default=str), progress=bar)
+        lost = run_inprocess(params, out / 'bag', json.dumps(man, default=str),
+                             progress=bar).lost
     else:
         from auv_bringup.launcher import launch_graph
 
@@ -140,7 +142,12 @@ def run_one(scenario: Scenario, controller: Controller, mode: str, out: pathlib.
                               mode='lockstep' if mode == 'graph' else 'realtime',
                               domain_id=domain_id, progress=bar)
         bar(1.0)
-        if not result.ok:
+        plant_log = pathlib.Path(result.logs.get('plant', out / 'logs' / 'plant.log'))
+        lost_lines = [line for line in plant_log.read_text().splitlines()
+                      if 'simulation lost' in line] if plant_log.exists() else []
+        if lost_lines and result.exit_codes.get('plant') == 1:
+            lost = lost_lines[-1].split('] ', 2)[-1]
+        elif not result.ok:
             raise RuntimeError(f'graph run failed: {result.message}; logs in {out / "logs"}')
     wall = time.monotonic() - wall0
     run = load_run(out / 'bag')
@@ -148,7 +155,7 @@ def run_one(scenario: Scenario, controller: Controller, mode: str, out: pathlib.
     record = {'scenario': scenario.name, 'controller': controller.name, 'mode': mode,
               'seed': scenario.seed, 'duration_s': scenario.duration, 'wall_s': wall,
               'bag': 'bag', 'mae_after_20s': metrics['mae'], 'metrics': metrics,
-              'git_commit': man['git_commit']}
+              'lost_control': lost or None, 'git_commit': man['git_commit']}
     (out / 'metrics.json').write_text(json.dumps(record, indent=2))
     if figures:
         from auv_bringup.figures import write_run_figures
@@ -181,9 +188,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f'error: {exc}', file=sys.stderr)
         return 2
     print()
+    if record.get('lost_control'):
+        print(f"warning: control was lost ({record['lost_control']}); the metrics cover the "
+              'run up to that point', file=sys.stderr)
     print(mae_table([(f'{scenario.name} / {controller.name}', record['mae_after_20s'])]))
-    print(f"wall time {record['wall_s']:.1f} s for {scenario.duration:g} s simulated "
-          f"(real-time factor {scenario.duration / record['wall_s']:.1f})")
+    if not record.get('lost_control'):
+        print(f"wall time {record['wall_s']:.1f} s for {scenario.duration:g} s simulated "
+              f"(real-time factor {scenario.duration / record['wall_s']:.1f})")
     print(f'bag:     {out / "bag"}')
     print(f'metrics: {out / "metrics.json"}')
     if record.get('figures'):

@@ -27,7 +27,14 @@ PAPER_SCENARIOS = ('case1_none', 'case1_random', 'case1_wave',
 PAPER_CONTROLLERS = ('pd_pd', 'mpc_pso_smc', 'mpc_apso_ntsmc')
 
 _SCENARIO_KEYS = {'name', 'description', 'trajectory', 'disturbance', 'initial_state',
-                  'duration', 'dt', 'seed', 'model_error'}
+                  'duration', 'dt', 'seed', 'model_error', 'vehicle'}
+
+#: Output boxes a controller combination may name (``velocity: {limits: ...}``) [N, N m].
+LIMITS = {
+    'default': None,
+    'paper_literal': {'tau_max.pitch': 20.0, 'tau_max.yaw': 20.0,
+                      'tau_min.pitch': -20.0, 'tau_min.yaw': -20.0},
+}
 
 
 def config_dir() -> pathlib.Path:
@@ -57,6 +64,9 @@ class Scenario:
         Seed of the swarm and of the random current (when the disturbance gives none).
     added_mass_scale, damping_scale : float
         Nominal model = truth with these factors (1.0: exact model).
+    vehicle : str
+        Vehicle file (absolute path; default ``config/vehicle.yaml``), for the plant's truth
+        and the controllers' nominal model alike.
     source : str
         The file it came from.
     """
@@ -71,6 +81,7 @@ class Scenario:
     seed: int = 0
     added_mass_scale: float = 1.0
     damping_scale: float = 1.0
+    vehicle: str = ''
     source: str = ''
     description: str = field(default='', compare=False)
 
@@ -161,9 +172,21 @@ def load_scenario(name_or_path: str) -> Scenario:
                                  err.get('added_mass_scale', 1.0), 0.1, 10.0),
         damping_scale=_number(f'{src}: model_error.damping_scale',
                               err.get('damping_scale', 1.0), 0.1, 10.0),
+        vehicle=_vehicle_file(src, data.get('vehicle', 'vehicle.yaml')),
         source=src, description=str(data.get('description', '')))
     _check_specs(scenario)
     return scenario
+
+
+def _vehicle_file(src: str, name: Any) -> str:
+    if not isinstance(name, str) or not name:
+        raise ConfigError(f'{src}: vehicle: expected a file name, got {name!r}')
+    path = pathlib.Path(name)
+    if not path.is_absolute():
+        path = config_dir() / path
+    if not path.exists():
+        raise ConfigError(f'{src}: vehicle: no file {path}')
+    return str(path)
 
 
 def _check_specs(scenario: Scenario) -> None:
@@ -227,7 +250,14 @@ def node_parameters(scenario: Scenario, controller: Controller,
          'model_error.added_mass_scale': scenario.added_mass_scale,
          'model_error.damping_scale': scenario.damping_scale,
          'prefilter_tf': float(vel.pop('prefilter_tf', 0.0 if method == 'pd' else 0.25)),
-         'dt': scenario.dt}
+         'dt': scenario.dt, 'vehicle_file': scenario.vehicle}
+    limits = vel.pop('limits', 'default')
+    if limits not in LIMITS:
+        raise ConfigError(f'controller {controller.name}: limits: expected one of '
+                          f'{sorted(LIMITS)}, got {limits!r}')
+    v.update(LIMITS[limits] or {})
+    if 'rbf_centres' in vel:
+        v['rbf.centres'] = vel.pop('rbf_centres')
     if vel:
         raise ConfigError(f'controller {controller.name}: velocity keys {sorted(vel)} have '
                           'no velocity-controller parameter')
@@ -242,9 +272,10 @@ def node_parameters(scenario: Scenario, controller: Controller,
         d['pulses.wrench'] = [float(x) for p in pulses for x in p[2]]
     return {
         'plant': {'mode': mode, 'dt': scenario.dt, 'duration': scenario.duration,
-                  'initial_pose': list(scenario.eta0), 'initial_velocity': list(scenario.nu0)},
+                  'initial_pose': list(scenario.eta0), 'initial_velocity': list(scenario.nu0),
+                  'vehicle_file': scenario.vehicle},
         'disturbance': d,
         'guidance': g,
         'velocity_controller': v,
-        'allocator': {'auto_arm': True},
+        'allocator': {'auto_arm': True, 'vehicle_file': scenario.vehicle},
     }

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 from auv_dynamics.params import load_vehicle_file
 from auv_msgs_py.params import ParamSpec
 
@@ -19,7 +21,7 @@ from .pd_inner import PdConfig
 from .rbf import RbfConfig
 from .smc import SmcConfig
 
-__all__ = ['PARAMS', 'DOFS', 'TUNABLE', 'settings_from_params']
+__all__ = ['PARAMS', 'DOFS', 'TUNABLE', 'settings_from_params', 'rbf_config']
 
 DOFS = ('surge', 'sway', 'heave', 'pitch', 'yaw')
 _UNITS = {'force': ('N', 'N', 'N', 'N m', 'N m'), 'acc': ('m/s^2',) * 3 + ('rad/s^2',) * 2}
@@ -71,8 +73,14 @@ PARAMS = (
               ('N s^2/m',) * 3 + ('N m s^2/rad',) * 2),
     ParamSpec('rbf.enabled', True, 'RBF-NN compensator on (NTSMC only)', read_only=True),
     ParamSpec('rbf.n', _RB.n, 'RBF hidden neurons [-]', (1, 200), read_only=True),
-    ParamSpec('rbf.sigma_h', _RB.sigma_h, 'RBF Gaussian width (normalised input) [-]',
-              (1e-3, 100.0), read_only=True),
+    ParamSpec('rbf.sigma_h', _RB.sigma_h, 'RBF Gaussian width (normalised input) [-]; '
+              'ignored with k-means centres (width from the centres)', (1e-3, 100.0),
+              read_only=True),
+    ParamSpec('rbf.centres', 'diagonal', "RBF centres: 'diagonal' (15 points on the "
+              "diagonal of the normalised box, spec 7.3) or 'kmeans' (k-means over the "
+              'operating envelope, as the paper)', read_only=True),
+    ParamSpec('rbf.seed', 0, 'seed of the k-means envelope samples [-]', (0, 2**31 - 1),
+              read_only=True),
     ParamSpec('rbf.law', _RB.law, 'RBF weight bound: sigma | projection | both',
               read_only=True),
     *_per_dof('rbf.gamma_w', _RB.gamma_w, 'RBF adaptation gain', ('-',) * 5),
@@ -86,6 +94,21 @@ TUNABLE = tuple(p.name for p in PARAMS if not p.read_only and p.name != 'input_t
 
 def _vec(cfg: dict[str, Any], prefix: str) -> tuple[float, ...]:
     return tuple(float(cfg[f'{prefix}.{d}']) for d in DOFS)
+
+
+def rbf_config(cfg: dict[str, Any]) -> RbfConfig:
+    """The RBF compensator's configuration; k-means centres are fitted to samples spread
+    uniformly over the operating envelope (the normalised input box, |z_i| <= 1)."""
+    common = dict(n=cfg['rbf.n'], law=cfg['rbf.law'], gamma_w=_vec(cfg, 'rbf.gamma_w'),
+                  lambda_sigma=cfg['rbf.lambda_sigma'], enabled=bool(cfg['rbf.enabled']))
+    if cfg['rbf.centres'] == 'diagonal':
+        return RbfConfig(sigma_h=cfg['rbf.sigma_h'], **common)
+    if cfg['rbf.centres'] != 'kmeans':
+        raise ValueError(f"rbf.centres: expected 'diagonal' or 'kmeans', got "
+                         f"{cfg['rbf.centres']!r}")
+    rng = np.random.default_rng(cfg['rbf.seed'])
+    samples = rng.uniform(-1.0, 1.0, size=(2000, 10))
+    return RbfConfig.from_kmeans(samples, rng, **common)
 
 
 def settings_from_params(cfg: dict[str, Any], vehicle_file: str) -> VelocitySettings:
@@ -111,7 +134,5 @@ def settings_from_params(cfg: dict[str, Any], vehicle_file: str) -> VelocitySett
         smc=SmcConfig(Lambda_s=_vec(cfg, 'smc.lambda'), K=_vec(cfg, 'smc.k'),
                       kappa=_vec(cfg, 'smc.kappa'), phi=cfg['smc.phi'], limits=limits),
         pd=PdConfig(K_Pv=_vec(cfg, 'pd.kp'), K_Dv=_vec(cfg, 'pd.kd'), limits=limits),
-        rbf=RbfConfig(n=cfg['rbf.n'], sigma_h=cfg['rbf.sigma_h'], law=cfg['rbf.law'],
-                      gamma_w=_vec(cfg, 'rbf.gamma_w'), lambda_sigma=cfg['rbf.lambda_sigma'],
-                      enabled=bool(cfg['rbf.enabled'])),
+        rbf=rbf_config(cfg),
         prefilter_tf=cfg['prefilter_tf'], dt=cfg['dt'])

@@ -23,3 +23,24 @@ import pytest  # noqa: E402
 def repo_root() -> pathlib.Path:
     """The repository checkout."""
     return ROOT
+
+
+_REPORT: list[tuple[str, dict]] = []
+
+
+@pytest.fixture
+def report():
+    """``report(title, {name: value})``: measured figures printed after the test summary."""
+    def add(title: str, values: dict) -> None:
+        _REPORT.append((title, values))
+    return add
+
+
+def pytest_terminal_summary(terminalreporter):
+    if not _REPORT:
+        return
+    terminalreporter.section('measured by the tests')
+    for title, values in _REPORT:
+        text = ', '.join(f'{k}={v:.4g}' if isinstance(v, float) else f'{k}={v}'
+                         for k, v in values.items())
+        terminalreporter.write_line(f'{title}: {text}')

@@ -14,6 +14,7 @@ from graph_util import ros_context, start_node, stop
 import numpy as np
 import pytest
 
+from auv_bringup.bag_io import read_bag
 from auv_bringup.launcher import graph_parameters, NODES, REALTIME_TIMEOUT
 from auv_bringup.scenario import load_controller, load_scenario, node_parameters
 
@@ -83,10 +84,12 @@ def start_graph(tmp_path, params):
     return procs
 
 
-def test_faults_on_the_realtime_graph(tmp_path):
+def test_faults_on_the_realtime_graph(tmp_path, report):
     scenario = dataclasses.replace(load_scenario('case1_none'), duration=600.0)
+    bag = tmp_path / 'bag'
     params = graph_parameters(node_parameters(scenario, load_controller('mpc_qp_ntsmc'),
-                                              'realtime'), None, None, 'realtime')
+                                              'realtime'), bag, None, 'realtime')
+    params['recorder']['wait_for'] = ['/auv/odometry']
     procs = start_graph(tmp_path, params)
     summary = {}
     try:
@@ -130,6 +133,7 @@ def test_faults_on_the_realtime_graph(tmp_path):
             summary['odometry_lost_to_zero_s'] = probe.zero_after(t_stop)
             assert summary['odometry_lost_to_zero_s'] is not None
             assert summary['odometry_lost_to_zero_s'] <= SAFE_WITHIN
+            setpoints = list(probe.setpoints)
             probe.close()
         alive = [n for n, p in procs.items() if n != 'plant' and p.poll() is not None]
         assert not alive, f'{alive} exited during the faults'
@@ -140,7 +144,12 @@ def test_faults_on_the_realtime_graph(tmp_path):
     flood_lines = alloc_log.count('rejected wrench: wrench: contains NaN')
     summary['flood_log_lines'] = flood_lines
     assert 1 <= flood_lines <= 5                      # throttled, not one line per message
-    print('fault summary:', summary)
+    contents = read_bag(bag)                          # the bag survived every fault
+    assert not contents.truncated
+    summary['recorded_setpoints'] = len(contents['/auv/thrusters/setpoint'].stamps)
+    summary['received_setpoints'] = len(setpoints)
+    assert summary['recorded_setpoints'] >= 0.95 * summary['received_setpoints']
+    report('faults on the real-time graph', summary)
 
 
 def test_thruster_stuck_at_zero_is_reported(tmp_path):

@@ -50,22 +50,25 @@ def record_and_signal(tmp_path, sig, n=600):
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
-def test_clean_signal_finalises_the_bag_with_every_message(tmp_path, sig):
+def test_clean_signal_finalises_the_bag_with_every_message(tmp_path, sig, report):
     bag, n = record_and_signal(tmp_path, sig)
     meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     assert meta['custom_data']['complete'] == 'true'
     contents = read_bag(bag)
     assert not contents.truncated
     assert len(contents['/auv/odometry'].stamps) == n        # no loss
+    report(f'recorder on {signal.Signals(sig).name}',
+           {'published': n, 'recorded': len(contents['/auv/odometry'].stamps)})
 
 
-def test_sigkill_loses_at_most_one_chunk(tmp_path):
+def test_sigkill_loses_at_most_one_chunk(tmp_path, report):
     bag, n = record_and_signal(tmp_path, signal.SIGKILL)
     with pytest.warns(UserWarning):
         contents = read_bag(bag)
     got = len(contents['/auv/odometry'].stamps)
     per_chunk = CHUNK // 700 + 1          # an odometry record is ~0.75 KB
-    print(f'SIGKILL: recovered {got} of {n} messages (loss window {n - got})')
+    report('recorder on SIGKILL', {'published': n, 'recovered': got, 'lost': n - got,
+                                   'chunk_bytes': CHUNK})
     assert contents.truncated
     assert n - per_chunk <= got <= n
     assert list(contents['/auv/odometry'].stamps) == [k * 10_000_000 for k in range(got)]

@@ -14,9 +14,9 @@ mpc_apso_ntsmc:             # the paper's method: MPC by APSO + NTSMC with RBF c
 mpc_qp_ntsmc:               # exact QP guidance (global optimum of the frozen-J MPC)
   guidance: {method: mpc, profile: qp}
   velocity: {law: ntsmc, rbf: true}
-mpc_apso_ntsmc_improved:    # warm start, velocity clamp, nonlinear (rollout) prediction
-  guidance: {method: mpc, profile: improved, prediction: rollout}
-  velocity: {law: ntsmc, rbf: true}
+mpc_apso_ntsmc_improved:    # warm start, velocity clamp, nonlinear (rollout) prediction;
+  guidance: {method: mpc, profile: improved, prediction: rollout}   # NTSMC without the
+  velocity: {law: ntsmc, rbf: true, linear_zone: 0.5}               # sampled-data chatter
 mpc_apso_ntsmc_paper_literal:   # the paper's method with Table 2's +-20 N m moment bounds;
   guidance: {method: mpc, profile: paper}   # feasible only with a vehicle without Munk
   velocity: {law: ntsmc, rbf: true, limits: paper_literal}   # moments (case*_paper_literal)

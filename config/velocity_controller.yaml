@@ -30,6 +30,7 @@ velocity_controller:
     ntsmc.kappa.surge: 0.05  # NTSMC robust gain kappa (surge) [m/s^2] range 0..10000
     ntsmc.kappa.sway: 0.05  # NTSMC robust gain kappa (sway) [m/s^2] range 0..10000
     ntsmc.kappa.yaw: 0.02  # NTSMC robust gain kappa (yaw) [rad/s^2] range 0..10000
+    ntsmc.linear_zone: 0.0  # discrete gain of the linear zone of sig(e)^(2-alpha/beta) near e = 0 (0 = the paper's pure power law; 0.5 removes the sampled-data chatter) [-] range 0..1.99
     pd.kd.heave: 30.0  # velocity PD derivative gain (heave) [N s^2/m] range 0..10000
     pd.kd.pitch: 5.0  # velocity PD derivative gain (pitch) [N m s^2/rad] range 0..10000
     pd.kd.surge: 20.0  # velocity PD derivative gain (surge) [N s^2/m] range 0..10000

@@ -258,6 +258,8 @@ def node_parameters(scenario: Scenario, controller: Controller,
     v.update(LIMITS[limits] or {})
     if 'rbf_centres' in vel:
         v['rbf.centres'] = vel.pop('rbf_centres')
+    if 'linear_zone' in vel:
+        v['ntsmc.linear_zone'] = float(vel.pop('linear_zone'))
     if vel:
         raise ConfigError(f'controller {controller.name}: velocity keys {sorted(vel)} have '
                           'no velocity-controller parameter')

@@ -61,6 +61,9 @@ PARAMS = (
     *_per_dof('ntsmc.kappa', _NT.kappa, 'NTSMC robust gain kappa', _UNITS['acc']),
     ParamSpec('ntsmc.gamma', _NT.gamma, 'NTSMC boundary layer of tanh(s/gamma) [m]',
               (1e-6, 10.0)),
+    ParamSpec('ntsmc.linear_zone', _NT.linear_zone, 'discrete gain of the linear zone of '
+              "sig(e)^(2-alpha/beta) near e = 0 (0 = the paper's pure power law; 0.5 removes "
+              'the sampled-data chatter) [-]', (0.0, 1.99)),
     *_per_dof('ntsmc.eps_max', _NT.eps_max, 'anti-windup clamp of the error integral',
               ('m', 'm', 'm', 'rad', 'rad'), (1e-6, 1e3)),
     *_per_dof('smc.lambda', _SM.Lambda_s, 'SMC surface gain Lambda', ('1/s',) * 5),
@@ -130,7 +133,8 @@ def settings_from_params(cfg: dict[str, Any], vehicle_file: str) -> VelocitySett
         ntsmc=NtsmcConfig(alpha=cfg['ntsmc.alpha'], beta=cfg['ntsmc.beta'],
                           delta=_vec(cfg, 'ntsmc.delta'), K=_vec(cfg, 'ntsmc.k'),
                           kappa=_vec(cfg, 'ntsmc.kappa'), gamma=cfg['ntsmc.gamma'],
-                          eps_max=_vec(cfg, 'ntsmc.eps_max'), limits=limits),
+                          eps_max=_vec(cfg, 'ntsmc.eps_max'), limits=limits,
+                          linear_zone=cfg['ntsmc.linear_zone']),
         smc=SmcConfig(Lambda_s=_vec(cfg, 'smc.lambda'), K=_vec(cfg, 'smc.k'),
                       kappa=_vec(cfg, 'smc.kappa'), phi=cfg['smc.phi'], limits=limits),
         pd=PdConfig(K_Pv=_vec(cfg, 'pd.kp'), K_Dv=_vec(cfg, 'pd.kd'), limits=limits),

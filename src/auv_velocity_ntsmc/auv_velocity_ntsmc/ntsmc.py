@@ -79,6 +79,15 @@ class NtsmcConfig:
         ``s = delta^-1 sig(e)^(alpha/beta)``, used to isolate the compensator in tests).
     limits : TauLimits
         Output box (spec 4.4 step 1).
+    linear_zone : float
+        Improvement over the paper (0 = off, the pure power law of 7.2). With ``r > 0`` the
+        term ``sig(e)^(2 - alpha/beta)`` is replaced, for ``|e_j| < e0_j``, by the line
+        ``e0_j^(1 - alpha/beta) e_j`` through the same end points, with ``e0_j`` chosen so
+        that the sampled linear loop has the discrete gain ``dt c_j k_j = r``
+        (``c = (beta/alpha) delta``, ``k = e0^(1 - alpha/beta)``). The unbounded slope at
+        ``e = 0`` is what makes the sampled law chatter; ``r = 0.5`` gives a well damped
+        linear tail (``e0`` = 3.7 mm/s in surge at dt = 0.01 s), finite-time reaching
+        outside it. In (0, 2): 2 is the stability limit of the sampled line.
     """
 
     alpha: int = 5
@@ -89,6 +98,7 @@ class NtsmcConfig:
     gamma: float = 0.02
     eps_max: tuple[float, ...] = (1.0, 1.0, 1.0, 0.3, 0.3)
     limits: TauLimits = field(default_factory=TauLimits)
+    linear_zone: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ('alpha', 'beta'):
@@ -115,6 +125,11 @@ class NtsmcConfig:
                            config_vector('eps_max', self.eps_max, strict=False))
         if not isinstance(self.limits, TauLimits):
             raise ValueError(f'limits: expected TauLimits, got {type(self.limits).__name__}')
+        lz = self.linear_zone
+        if not (isinstance(lz, (int, float)) and not isinstance(lz, bool) and 0.0 <= lz < 2.0):
+            raise ValueError(f'linear_zone: expected a discrete gain in [0, 2) (0 = off), '
+                             f'got {lz!r}')
+        object.__setattr__(self, 'linear_zone', float(lz))
 
     @property
     def ratio(self) -> float:
@@ -182,6 +197,16 @@ class NtsmcController:
         """``rho = (alpha/beta) delta^-1 .* |e|^(alpha/beta - 1) >= 0`` (7.2d), shape (5,)."""
         return self._p / self._delta * np.abs(e) ** (self._p - 1.0)
 
+    def _terminal(self, e: NDArray[np.float64], dt: float) -> NDArray[np.float64]:
+        """``sig(e)^(2 - alpha/beta)``, linear for ``|e| < e0`` when ``linear_zone > 0``."""
+        power = sig(e, 2.0 - self._p)
+        r = self.config.linear_zone
+        if r == 0.0:
+            return power
+        c = self._delta / self._p                                  # (beta/alpha) delta
+        e0 = (r / (dt * c)) ** (-1.0 / (self._p - 1.0))            # k = e0^(1-p) = r/(dt c)
+        return np.where(np.abs(e) < e0, e0 ** (1.0 - self._p) * e, power)
+
     # -- runtime -------------------------------------------------------------------------------
     def step(self, dt: float, eta: ArrayLike, nu: ArrayLike, v_d: ArrayLike,
              v_d_dot: ArrayLike, tau_applied: ArrayLike | None = None
@@ -216,7 +241,7 @@ class NtsmcController:
         eps = self._eps
         e = nu - v_d                                                      # (7.2a)
         s = self.sliding_variable(e, eps)                                 # (7.2b)
-        accel = (v_d_dot - (1.0 / self._p) * self._delta * sig(e, 2.0 - self._p)
+        accel = (v_d_dot - (1.0 / self._p) * self._delta * self._terminal(e, dt)
                  - self._k * s - self._kappa * np.tanh(s / cfg.gamma))
         tau_c = self._m * accel + self.nominal.n(eta, nu)                 # (7.2c)
         if self._rbf is not None:

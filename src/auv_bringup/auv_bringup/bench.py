@@ -1,0 +1,613 @@
+"""``make bench``: what each part of the cascade costs, each figure beside a baseline measured
+in the same run, so that numbers from a noisy or another machine compare as ratios.
+
+``python -m auv_bringup.bench [--out DIR] [--quick] [--domain-id N]``
+
+Measured (keys of ``OUT/bench.json``; times are wall clock, ``time.perf_counter``):
+
+* ``guidance_step_ms.{apso,pso,qp}``: ``MpcGuidance.step`` (problem build included) on states
+  along the case-1 helix with random errors, the three solvers interleaved on the same
+  instances; baseline the exact QP (``apso_ratio_to_qp``). ``apso_gap``, ``pso_gap``: relative
+  optimality gap against DAQP on the same instances (a second pass with ``compute_gap``).
+* ``velocity_step_us``: ``VelocityCore.update`` with NTSMC + RBF; baseline the velocity PD.
+* ``plant_step_us``: ``Plant.step`` (RK4); baseline one model derivative evaluation.
+* ``inprocess_realtime_factor``: case1_wave with mpc_apso_ntsmc in process, no bag (and
+  ``..._recording`` with the bag).
+* ``graph_realtime_factor``: the same through the lockstep node graph (no recorder), timed
+  from the plant's ``lockstep started`` log line to ``run finished``;
+  ``graph_to_inprocess_ratio`` = graph wall / in-process wall.
+* ``latency_ms``: real-time graph, odometry stamp -> arrival of the setpoint with that stamp at
+  a subscriber in this process; baseline the odometry's own arrival (one hop).
+* ``recorder_msgs_per_s``: highest rate at which the recorder node wrote every one of N
+  setpoints published from this process (count from its bag's ``metadata.yaml``); baseline
+  the in-process ``BagWriter`` rate.
+
+Benchmarks are not tests: nothing here fails on a slow number; targets of issue 7 are
+reported as 'met' / 'not met'.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+import dataclasses
+import datetime as dt
+import json
+import math
+import os
+import pathlib
+import platform
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+from typing import Any
+
+import numpy as np
+import yaml
+
+from auv_bringup.scenario import load_controller, load_scenario, node_parameters
+from auv_msgs_py.shared import repo_root
+
+__all__ = ['BenchConfig', 'TARGETS', 'run_benchmarks', 'evaluate_targets', 'main']
+
+#: Targets of issue 7: (name, JSON path, comparison, bound, unit).
+TARGETS = (
+    ('APSO 100 x 50 step, median', 'guidance_step_ms.apso.median', '<=', 1.0, 'ms'),
+    ('exact QP step, median', 'guidance_step_ms.qp.median', '<=', 0.1, 'ms'),
+    ('in-process real-time factor', 'inprocess_realtime_factor', '>=', 50.0, ''),
+    ('lockstep graph real-time factor', 'graph_realtime_factor', '>=', 10.0, ''),
+    ('odometry-to-setpoint latency p99', 'latency_ms.p99', '<=', 2.0, 'ms'),
+)
+SCENARIO, CONTROLLER = 'case1_wave', 'mpc_apso_ntsmc'
+SETPOINT, ODOMETRY = '/auv/thrusters/setpoint', '/auv/odometry'
+
+
+@dataclasses.dataclass(frozen=True)
+class BenchConfig:
+    """Sizes of one benchmark run (:meth:`full` or :meth:`quick`)."""
+
+    quick: bool
+    guidance_instances: int
+    inner_steps: int
+    scenario_s: float
+    latency_s: float
+    recorder_rates: tuple[float, ...]   # [msg/s]; inf = as fast as the publisher goes
+    recorder_s: float                   # publishing time per rate [s]
+
+    @classmethod
+    def full(cls) -> BenchConfig:
+        return cls(False, 300, 3000, 100.0, 10.0,
+                   (500.0, 1000.0, 2000.0, 5000.0, 10000.0, 20000.0, math.inf), 2.0)
+
+    @classmethod
+    def quick_run(cls) -> BenchConfig:
+        return cls(True, 8, 200, 2.5, 4.0, (500.0, 2000.0), 0.3)
+
+
+def stats(samples: Any, scale: float = 1.0) -> dict[str, float]:
+    """Median, p99, max and count of ``samples`` times ``scale``."""
+    arr = np.asarray(samples, dtype=float) * scale
+    return {'median': float(np.median(arr)), 'p99': float(np.percentile(arr, 99)),
+            'max': float(arr.max()), 'n': int(arr.size)}
+
+
+def _timed(fun: Callable[[], Any]) -> float:
+    t0 = time.perf_counter()
+    fun()
+    return time.perf_counter() - t0
+
+
+# --- machine ------------------------------------------------------------------------------
+def machine_info() -> dict[str, Any]:
+    """Cores, CPU model (``/proc/cpuinfo``), Python and numpy versions, load average."""
+    model = platform.processor() or 'unknown'
+    try:
+        for line in pathlib.Path('/proc/cpuinfo').read_text().splitlines():
+            if line.startswith('model name'):
+                model = line.split(':', 1)[1].strip()
+                break
+    except OSError:
+        pass
+    usable = len(os.sched_getaffinity(0)) if hasattr(os, 'sched_getaffinity') else None
+    return {'cores': os.cpu_count(), 'usable_cores': usable, 'cpu_model': model,
+            'python': platform.python_version(), 'numpy': np.__version__,
+            'load_average_start': list(os.getloadavg())}
+
+
+def git_commit() -> str:
+    """``<sha>`` of the checkout (``-dirty`` with uncommitted changes); read-only git calls."""
+    root = repo_root()
+    if root is None:
+        return 'unknown'
+    git = ['git', '--no-optional-locks', '-C', str(root)]
+    try:
+        sha = subprocess.run(git + ['rev-parse', 'HEAD'], check=True, capture_output=True,
+                             text=True).stdout.strip()
+        dirty = subprocess.run(git + ['status', '--porcelain', '-uno'], check=True,
+                               capture_output=True, text=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return 'unknown'
+    return sha + ('-dirty' if dirty else '')
+
+
+# --- libraries ----------------------------------------------------------------------------
+def helix_instances(n: int, seed: int = 0) -> list[tuple[float, np.ndarray, np.ndarray]]:
+    """MPC states on the case-1 helix: position error ~1 m, angles ~0.1 rad, wrapped yaw."""
+    from auv_dynamics.kinematics import jacobian_inverse, ssa
+    from auv_guidance_mpc.trajectories import Case1Helix
+
+    ref, rng, out = Case1Helix(), np.random.default_rng(seed), []
+    for _ in range(n):
+        t = float(rng.uniform(0.0, 100.0))
+        eta = ref.eta(t) + np.concatenate([rng.normal(0, 1.0, 3), rng.normal(0, 0.1, 2)])
+        eta[4] = ssa(eta[4])
+        nu = jacobian_inverse(eta) @ ref.eta_dot(t) + rng.normal(0, 0.1, 5) * [1, 1, 1, .3, .3]
+        out.append((t, eta, nu))
+    return out
+
+
+def bench_guidance(cfg: BenchConfig) -> dict[str, Any]:
+    """Step times of APSO / PSO / QP interleaved on the same instances, then their gaps."""
+    from auv_guidance_mpc.mpc import MpcGuidance, profile_config
+    from auv_guidance_mpc.trajectories import Case1Helix
+
+    ref = Case1Helix()
+    solvers = {'apso': 'paper', 'pso': 'pso', 'qp': 'qp'}
+    instances = helix_instances(cfg.guidance_instances)
+
+    def make(profile: str, gap: bool) -> MpcGuidance:
+        mpc_cfg, pso_cfg = profile_config(profile, compute_gap=gap)
+        return MpcGuidance(mpc_cfg, pso_cfg, np.random.default_rng(1))
+
+    timed = {name: make(p, False) for name, p in solvers.items()}
+    for t, eta, nu in helix_instances(5, seed=99):       # warm-up (caches, buffers)
+        for g in timed.values():
+            g.step(t, eta, nu, ref)
+    times: dict[str, list[float]] = {name: [] for name in solvers}
+    clock = time.perf_counter
+    for t, eta, nu in instances:
+        for name, g in timed.items():
+            g.reset()
+            t0 = clock()
+            g.step(t, eta, nu, ref)
+            times[name].append(clock() - t0)
+    out: dict[str, Any] = {'guidance_step_ms': {n: stats(v, 1e3) for n, v in times.items()}}
+    step = out['guidance_step_ms']
+    out['apso_ratio_to_qp'] = step['apso']['median'] / step['qp']['median']
+    out['pso_ratio_to_qp'] = step['pso']['median'] / step['qp']['median']
+    for name in ('apso', 'pso'):
+        g = make(solvers[name], True)
+        gaps = []
+        for t, eta, nu in instances:
+            g.reset()
+            gaps.append(g.step(t, eta, nu, ref).gap)
+        gaps = np.asarray(gaps)
+        gaps = gaps[np.isfinite(gaps)]          # NaN only where DAQP failed (none expected)
+        out[f'{name}_gap'] = {'median': float(np.median(gaps)), 'max': float(gaps.max()),
+                              'n': int(gaps.size)}
+    return out
+
+
+def _velocity_core(controller: str):
+    from auv_bringup.inprocess import with_defaults
+    from auv_msgs_py.shared import default_config_path
+    from auv_velocity_ntsmc.core import VelocityCore
+    from auv_velocity_ntsmc.node_config import PARAMS, settings_from_params
+
+    params = node_parameters(load_scenario(SCENARIO), load_controller(controller))
+    return VelocityCore(settings_from_params(with_defaults(PARAMS, params['velocity_controller']),
+                                             default_config_path('auv_dynamics', 'vehicle.yaml')))
+
+
+def bench_inner(cfg: BenchConfig) -> dict[str, Any]:
+    """Velocity controller (NTSMC + RBF vs PD) and plant (RK4 step vs one derivative)."""
+    from auv_dynamics.kinematics import jacobian_inverse
+    from auv_dynamics.params import load_vehicle_file
+    from auv_dynamics.plant import Plant
+    from auv_guidance_mpc.trajectories import Case1Helix
+    from auv_msgs_py.shared import default_config_path
+
+    n, rng, ref = cfg.inner_steps, np.random.default_rng(2), Case1Helix()
+    times = 0.01 * np.arange(n)
+    etas = ref.eta(times) + rng.normal(0, 0.2, (n, 5)) * [1, 1, 1, .1, .1]
+    cmds = np.array([jacobian_inverse(e) @ d
+                     for e, d in zip(etas, ref.eta_dot(times), strict=True)])
+    nus = cmds + rng.normal(0, 0.05, (n, 5))
+    ntsmc, pd = _velocity_core(CONTROLLER), _velocity_core('pd_pd')
+    t_nt, t_pd, clock = [], [], time.perf_counter
+    for k in range(n):
+        ns = k * 10_000_000
+        t0 = clock()
+        ntsmc.update(ns, etas[k], nus[k], cmds[k])
+        t1 = clock()
+        pd.update(ns, etas[k], nus[k], cmds[k])
+        t_nt.append(t1 - t0)
+        t_pd.append(clock() - t1)
+    truth, _ = load_vehicle_file(default_config_path('auv_dynamics', 'vehicle.yaml'))
+    plant = Plant(truth, dt=0.01, eta0=(0.0, 10.0, 0.0, 0.0, 0.0))
+    taus = rng.normal(0, 1, (n, 5)) * [20, 10, 10, 2, 2]
+    current, wrench, state = np.array([0.1, 0.1, 0.1]), np.zeros(5), np.zeros(10)
+    t_step, t_der = [], []
+    for k in range(n):
+        if k % 500 == 0:
+            plant.reset()
+        t0 = clock()
+        plant.step(taus[k], current, wrench)
+        t1 = clock()
+        t_step.append(t1 - t0)
+        state[:5], state[5:] = plant.state.eta, plant.state.nu_r
+        t1 = clock()
+        plant.model.state_derivative(state, taus[k], current)
+        t_der.append(clock() - t1)
+    out = {'velocity_step_us': stats(t_nt, 1e6), 'velocity_pd_step_us': stats(t_pd, 1e6),
+           'plant_step_us': stats(t_step, 1e6), 'plant_derivative_us': stats(t_der, 1e6)}
+    out['velocity_ratio_to_pd'] = (out['velocity_step_us']['median']
+                                   / out['velocity_pd_step_us']['median'])
+    out['plant_ratio_to_derivative'] = (out['plant_step_us']['median']
+                                        / out['plant_derivative_us']['median'])
+    return out
+
+
+# --- whole runs ---------------------------------------------------------------------------
+def scenario_params(cfg: BenchConfig, duration: float, mode: str) -> dict[str, dict]:
+    scenario = dataclasses.replace(load_scenario(SCENARIO), duration=duration)
+    return node_parameters(scenario, load_controller(CONTROLLER), mode)
+
+
+def bench_inprocess(cfg: BenchConfig, out: pathlib.Path) -> dict[str, Any]:
+    """In-process runner without and with the bag (the runner times its own loop)."""
+    from auv_bringup.inprocess import run_inprocess
+
+    params = scenario_params(cfg, cfg.scenario_s, 'lockstep')
+    plain = run_inprocess(params, None)
+    recorded = run_inprocess(params, out / 'inprocess_bag')
+    return {'scenario': f'{SCENARIO} / {CONTROLLER}', 'scenario_s': cfg.scenario_s,
+            'inprocess_wall_s': plain.wall_s,
+            'inprocess_realtime_factor': cfg.scenario_s / plain.wall_s,
+            'inprocess_recording_wall_s': recorded.wall_s,
+            'inprocess_realtime_factor_recording': cfg.scenario_s / recorded.wall_s,
+            'recording_cost_ratio': recorded.wall_s / plain.wall_s}
+
+
+_LOG_TIME = re.compile(r'^\[\w+\] \[(\d+\.\d+)\] \[plant\]: (.*)$')
+
+
+def lockstep_span(log: pathlib.Path) -> float | None:
+    """Wall seconds between the plant's 'lockstep started' and 'run finished' log lines."""
+    start = end = None
+    for line in log.read_text(errors='replace').splitlines():
+        hit = _LOG_TIME.match(line.strip())
+        if hit and hit.group(2).startswith('lockstep started'):
+            start = float(hit.group(1))
+        elif hit and hit.group(2).startswith('run finished'):
+            end = float(hit.group(1))
+    return end - start if start is not None and end is not None and end > start else None
+
+
+def bench_graph(cfg: BenchConfig, out: pathlib.Path, domain_id: int,
+                inprocess_wall: float) -> dict[str, Any]:
+    """The same scenario through the lockstep graph (no recorder)."""
+    from auv_bringup.launcher import launch_graph
+
+    params = scenario_params(cfg, cfg.scenario_s, 'lockstep')
+    res = launch_graph(params, out / 'graph', mode='lockstep', domain_id=domain_id,
+                       timeout=120.0 + 20.0 * cfg.scenario_s)
+    if not res.ok:
+        raise RuntimeError(f'lockstep graph failed: {res.message}; logs in {out / "graph"}')
+    span = lockstep_span(pathlib.Path(res.logs['plant']))
+    wall, source = (span, 'plant log: lockstep started -> run finished') if span else (
+        res.wall_s, 'total wall of launch_graph (start-up included)')
+    return {'graph_wall_s': wall, 'graph_total_wall_s': res.wall_s, 'graph_timing': source,
+            'graph_realtime_factor': cfg.scenario_s / wall,
+            'graph_to_inprocess_ratio': wall / inprocess_wall}
+
+
+class _BenchNode:
+    """An rclpy context + node of this process on the benchmark's domain, spun in a thread."""
+
+    def __init__(self, domain_id: int) -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = rclpy.create_node('bench', context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        while not self._stop.is_set():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def close(self) -> None:
+        import rclpy
+
+        self._stop.set()
+        self._thread.join(5.0)
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def bench_latency(cfg: BenchConfig, out: pathlib.Path, bench: _BenchNode,
+                  domain_id: int) -> dict[str, Any]:
+    """Real-time graph: stamp -> arrival here of the setpoints (and of the odometry)."""
+    from nav_msgs.msg import Odometry
+    from sensor_msgs.msg import JointState
+
+    from auv_bringup.launcher import launch_graph
+    from auv_msgs_py.qos import qos_for
+
+    arrivals: dict[str, list[tuple[int, int]]] = {SETPOINT: [], ODOMETRY: []}
+
+    def recorder(name: str):
+        def on_message(msg) -> None:
+            now = time.time_ns()        # ROS time of the real-time graph = system clock
+            arrivals[name].append((msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec,
+                                   now))
+        return on_message
+    subs = [bench.node.create_subscription(JointState, SETPOINT, recorder(SETPOINT),
+                                           qos_for(SETPOINT)),
+            bench.node.create_subscription(Odometry, ODOMETRY, recorder(ODOMETRY),
+                                           qos_for(ODOMETRY))]
+    try:
+        res = launch_graph(scenario_params(cfg, cfg.latency_s, 'realtime'), out / 'realtime',
+                           mode='realtime', domain_id=domain_id, timeout=60.0 + cfg.latency_s)
+    finally:
+        time.sleep(0.2)
+        for sub in subs:
+            bench.node.destroy_subscription(sub)
+    if not res.ok:
+        raise RuntimeError(f'real-time graph failed: {res.message}; logs in {out / "realtime"}')
+    result: dict[str, Any] = {'latency_graph_s': cfg.latency_s}
+    for name, key in ((SETPOINT, 'latency_ms'), (ODOMETRY, 'odometry_latency_ms')):
+        pairs = np.array(arrivals[name], dtype=np.int64).reshape(-1, 2)
+        if pairs.shape[0] < 10:
+            raise RuntimeError(f'{name}: only {pairs.shape[0]} messages arrived; '
+                               f'logs in {out / "realtime"}')
+        pairs = pairs[pairs[:, 0] >= pairs[0, 0] + 500_000_000]   # skip the first 0.5 s
+        lat = (pairs[:, 1] - pairs[:, 0]) * 1e-6
+        result[key] = {'p50': float(np.percentile(lat, 50)),
+                       'p99': float(np.percentile(lat, 99)), 'max': float(lat.max()),
+                       'n': int(lat.size)}
+    result['latency_ratio_to_odometry'] = (result['latency_ms']['p50']
+                                           / result['odometry_latency_ms']['p50'])
+    return result
+
+
+def _recorder_process(bag: pathlib.Path, run_dir: pathlib.Path, domain_id: int):
+    from auv_bringup.launcher import executable_path, write_param_files
+
+    files = write_param_files({'recorder': {
+        'output': str(bag), 'topics': [SETPOINT], 'wait_for': [SETPOINT], 'settle_time': 0.3,
+        'chunk_size': 65536}}, run_dir)
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), PYTHONUNBUFFERED='1')
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    log = open(run_dir / f'{bag.name}.log', 'w')  # noqa: SIM115 (closed with the process)
+    proc = subprocess.Popen([str(executable_path('auv_bringup', 'recorder')), '--ros-args',
+                             '--params-file', str(files['recorder'])], env=env, stdout=log,
+                            stderr=subprocess.STDOUT, start_new_session=True)
+    return proc, log
+
+
+def bench_recorder(cfg: BenchConfig, out: pathlib.Path, bench: _BenchNode,
+                   domain_id: int) -> dict[str, Any]:
+    """Zero-loss rate of the recorder node; baseline the in-process BagWriter."""
+    from rclpy.duration import Duration
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Bool
+
+    from auv_bringup.bag_writer import BagWriter
+    from auv_msgs_py import conversions as cv
+    from auv_msgs_py.qos import qos_for
+
+    msg = cv.thrust_to_msg(123_456_789, [10.0, -5.0, 2.5, 0.0, 7.5])
+    data = serialize_message(msg)
+    n_base = 20000 if not cfg.quick else 2000
+    with BagWriter(out / 'recorder' / 'writer_baseline') as writer:
+        writer.add_topic(SETPOINT, 'sensor_msgs/msg/JointState')
+        wall = _timed(lambda: [writer.write(SETPOINT, i, data) for i in range(n_base)])
+    result: dict[str, Any] = {'bag_writer_msgs_per_s': n_base / wall, 'recorder_ladder': []}
+    pub = bench.node.create_publisher(JointState, SETPOINT, qos_for(SETPOINT))
+    ready = threading.Event()
+    sub = bench.node.create_subscription(Bool, '/auv/recorder/ready',
+                                         lambda m: m.data and ready.set(),
+                                         qos_for('/auv/recorder/ready'))
+    best = 0.0
+    try:
+        for rate in cfg.recorder_rates:
+            n = max(200, int(min(rate, 20000.0) * cfg.recorder_s))
+            bag = out / 'recorder' / f'rate_{"max" if math.isinf(rate) else int(rate)}'
+            ready.clear()
+            proc, log = _recorder_process(bag, out / 'recorder', domain_id)
+            try:
+                deadline = time.monotonic() + 30.0
+                while not (ready.is_set() and pub.get_subscription_count() > 0):
+                    if time.monotonic() > deadline or proc.poll() is not None:
+                        raise RuntimeError(f'recorder for {bag.name} did not get ready; '
+                                           f'log {log.name}')
+                    time.sleep(0.02)
+                period = 0.0 if math.isinf(rate) else 1.0 / rate
+                t0 = time.perf_counter()
+                for i in range(n):
+                    due = t0 + i * period
+                    while time.perf_counter() < due:
+                        pass
+                    pub.publish(msg)
+                sent_s = time.perf_counter() - t0
+                pub.wait_for_all_acked(Duration(seconds=5.0))
+                time.sleep(0.3)
+            finally:
+                if proc.poll() is None:
+                    proc.send_signal(signal.SIGINT)
+                try:
+                    proc.wait(15.0)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                    proc.wait(5.0)
+                log.close()
+            meta = yaml.safe_load((bag / 'metadata.yaml').read_text())
+            written = int(meta['rosbag2_bagfile_information']['message_count'])
+            achieved = n / sent_s
+            result['recorder_ladder'].append({'target_msgs_per_s': None if math.isinf(rate)
+                                              else rate, 'achieved_msgs_per_s': achieved,
+                                              'sent': n, 'written': written})
+            if written != n:
+                break
+            best = max(best, achieved)
+    finally:
+        bench.node.destroy_subscription(sub)
+        bench.node.destroy_publisher(pub)
+    result['recorder_msgs_per_s'] = best
+    result['recorder_ratio_to_bag_writer'] = best / result['bag_writer_msgs_per_s']
+    return result
+
+
+# --- report -------------------------------------------------------------------------------
+def _lookup(results: dict[str, Any], path: str) -> float | None:
+    value: Any = results
+    for part in path.split('.'):
+        if not isinstance(value, dict) or part not in value:
+            return None
+        value = value[part]
+    return float(value) if isinstance(value, (int, float)) else None
+
+
+def evaluate_targets(results: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """``{name: {key, value, target, met, status}}`` for :data:`TARGETS`."""
+    out = {}
+    for name, path, op, bound, unit in TARGETS:
+        value = _lookup(results, path)
+        met = value is not None and (value <= bound if op == '<=' else value >= bound)
+        out[name] = {'key': path, 'value': value, 'target': f'{op} {bound:g} {unit}'.strip(),
+                     'met': met, 'status': 'met' if met else 'not met'}
+    return out
+
+
+def format_table(r: dict[str, Any]) -> str:
+    """The human-readable summary: figure, same-run baseline, ratio, target status."""
+    g, status = r['guidance_step_ms'], {t['key']: t['status'] for t in r['targets'].values()}
+
+    def ms(d):
+        return f"{d['median']:.3f} / {d['p99']:.3f} ms"
+
+    def us(d):
+        return f"{d['median']:.1f} / {d['p99']:.1f} us"
+    lat, odo = r['latency_ms'], r['odometry_latency_ms']
+    rows = [
+        ('APSO step (median / p99)', ms(g['apso']), 'QP ' + ms(g['qp']),
+         f"{r['apso_ratio_to_qp']:.1f}x", status['guidance_step_ms.apso.median']),
+        ('PSO step (median / p99)', ms(g['pso']), 'QP', f"{r['pso_ratio_to_qp']:.1f}x", ''),
+        ('QP step (median / p99)', ms(g['qp']), '', '', status['guidance_step_ms.qp.median']),
+        ('APSO gap to QP (median / max)',
+         f"{r['apso_gap']['median']:.2e} / {r['apso_gap']['max']:.2e}", '', '', ''),
+        ('PSO gap to QP (median / max)',
+         f"{r['pso_gap']['median']:.2e} / {r['pso_gap']['max']:.2e}", '', '', ''),
+        ('velocity NTSMC+RBF step', us(r['velocity_step_us']),
+         'PD ' + us(r['velocity_pd_step_us']), f"{r['velocity_ratio_to_pd']:.1f}x", ''),
+        ('plant RK4 step', us(r['plant_step_us']), 'f(x) ' + us(r['plant_derivative_us']),
+         f"{r['plant_ratio_to_derivative']:.1f}x", ''),
+        ('in-process RTF (no bag)', f"{r['inprocess_realtime_factor']:.1f}",
+         f"with bag {r['inprocess_realtime_factor_recording']:.1f}",
+         f"{r['recording_cost_ratio']:.2f}x wall", status['inprocess_realtime_factor']),
+        ('lockstep graph RTF', f"{r['graph_realtime_factor']:.1f}",
+         f"in-process {r['inprocess_realtime_factor']:.1f}",
+         f"{r['graph_to_inprocess_ratio']:.1f}x wall", status['graph_realtime_factor']),
+        ('odom->setpoint latency p50 / p99', f"{lat['p50']:.2f} / {lat['p99']:.2f} ms",
+         f"odometry {odo['p50']:.2f} / {odo['p99']:.2f} ms",
+         f"{r['latency_ratio_to_odometry']:.1f}x", status['latency_ms.p99']),
+        ('recorder zero-loss rate', f"{r['recorder_msgs_per_s']:.0f} msg/s",
+         f"BagWriter {r['bag_writer_msgs_per_s']:.0f} msg/s",
+         f"{r['recorder_ratio_to_bag_writer']:.2f}x", ''),
+    ]
+    head = ('figure', 'value', 'baseline (same run)', 'ratio', 'target')
+    widths = [max(len(str(row[i])) for row in rows + [head]) for i in range(5)]
+    lines = ['  '.join(str(c).ljust(w) for c, w in zip(row, widths, strict=True)).rstrip()
+             for row in [head, tuple('-' * w for w in widths)] + rows]
+    lines.append('')
+    for name, t in r['targets'].items():
+        value = 'n/a' if t['value'] is None else f"{t['value']:.3g}"
+        lines.append(f"target {name} {t['target']}: {value} -> {t['status']}")
+    m = r['machine']
+    lines.append(f"machine: {m['cores']} cores, {m['cpu_model']}, load average "
+                 f"{m['load_average_start'][0]:.2f} -> {m['load_average_end'][0]:.2f}; "
+                 f"commit {r['git_commit']}" + ('; QUICK run' if r['quick'] else ''))
+    return '\n'.join(lines)
+
+
+def run_benchmarks(cfg: BenchConfig, out: pathlib.Path, domain_id: int,
+                   log: Callable[[str], None] = print) -> dict[str, Any]:
+    """Every benchmark in turn; returns the results (the content of ``bench.json``)."""
+    results: dict[str, Any] = {'quick': cfg.quick, 'machine': machine_info(),
+                               'git_commit': git_commit(), 'domain_id': domain_id,
+                               'created_utc': dt.datetime.now(dt.UTC).isoformat(
+                                   timespec='seconds')}
+    t0 = time.monotonic()
+    for label, fun in (('guidance solvers', lambda: bench_guidance(cfg)),
+                       ('velocity controller and plant', lambda: bench_inner(cfg)),
+                       ('in-process runner', lambda: bench_inprocess(cfg, out)),
+                       ('lockstep graph', lambda: bench_graph(
+                           cfg, out, domain_id, results['inprocess_wall_s']))):
+        log(f'[bench] {label} ...')
+        results.update(fun())
+    bench = _BenchNode(domain_id)
+    try:
+        log('[bench] real-time latency ...')
+        results.update(bench_latency(cfg, out, bench, domain_id))
+        log('[bench] recorder throughput ...')
+        results.update(bench_recorder(cfg, out, bench, domain_id))
+    finally:
+        bench.close()
+    results['machine']['load_average_end'] = list(os.getloadavg())
+    results['bench_wall_s'] = time.monotonic() - t0
+    results['targets'] = evaluate_targets(results)
+    return results
+
+
+def _default_out() -> pathlib.Path:
+    root = repo_root() or pathlib.Path.cwd()
+    return root / 'bags' / f'bench_{dt.datetime.now().strftime("%Y%m%d-%H%M%S")}'
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command line of ``make bench``."""
+    parser = argparse.ArgumentParser(prog='bench', description=__doc__.splitlines()[0])
+    parser.add_argument('--out', default=None, help='output folder (default: bags/bench_*)')
+    parser.add_argument('--quick', action='store_true',
+                        help='tiny version of everything (seconds; for the tests)')
+    parser.add_argument('--domain-id', type=int, default=None,
+                        help='ROS_DOMAIN_ID of the graphs (default: $ROS_DOMAIN_ID, else '
+                             'one derived from the pid)')
+    args = parser.parse_args(argv)
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    domain_id = args.domain_id
+    if domain_id is None:
+        domain_id = int(os.environ.get('ROS_DOMAIN_ID', 30 + os.getpid() % 60))
+    out = pathlib.Path(args.out) if args.out else _default_out()
+    out.mkdir(parents=True, exist_ok=True)
+    if (out / 'bench.json').exists():
+        print(f'error: {out} holds a benchmark already (bench.json); choose another --out',
+              file=sys.stderr)
+        return 2
+    cfg = BenchConfig.quick_run() if args.quick else BenchConfig.full()
+    try:
+        results = run_benchmarks(cfg, out, domain_id)
+    except RuntimeError as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        return 1
+    (out / 'bench.json').write_text(json.dumps(results, indent=2))
+    print()
+    print(format_table(results))
+    print(f'\nbench.json: {out / "bench.json"}')
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,64 @@
+"""The NTSMC linear zone (an improvement over the paper): no sampled-data chatter."""
+
+import numpy as np
+from numpy.testing import assert_allclose
+import pytest
+
+from auv_dynamics.model import VehicleModel
+from auv_dynamics.params import VehicleParams
+from auv_dynamics.plant import Plant
+from auv_velocity_ntsmc.common import sig
+from auv_velocity_ntsmc.ntsmc import NtsmcConfig, NtsmcController
+
+
+def step_response(linear_zone, steps=1500, dt=0.01):
+    ctrl = NtsmcController(NtsmcConfig(linear_zone=linear_zone), VehicleModel(VehicleParams()))
+    plant = Plant(VehicleParams(), dt=dt)
+    v_d = np.array([0.5, 0.0, 0.0, 0.0, 0.05])
+    e, tau = [], []
+    for _ in range(steps):
+        s = plant.state
+        r = ctrl.step(dt, s.eta, s.nu, v_d, np.zeros(5))
+        plant.step(r.tau)
+        e.append(r.e)
+        tau.append(r.tau)
+    return np.array(e), np.array(tau)
+
+
+def test_linear_zone_removes_the_force_chatter_without_losing_accuracy(report):
+    e0, tau0 = step_response(0.0)
+    e1, tau1 = step_response(0.5)
+    window = slice(1000, None)                                 # t in [10, 15] s
+    chatter0 = np.abs(np.diff(tau0[window], axis=0)).max(axis=0)[[0, 4]]
+    chatter1 = np.abs(np.diff(tau1[window], axis=0)).max(axis=0)[[0, 4]]
+    err0 = np.abs(e0[window]).max(axis=0)[[0, 4]]
+    err1 = np.abs(e1[window]).max(axis=0)[[0, 4]]
+    assert np.all(chatter0 > 1.0)                              # the paper law chatters
+    assert np.all(chatter1 < 1e-3 * chatter0)                  # ... the linear zone does not
+    assert np.all(err1 <= err0)                                # and tracks no worse
+    report('NTSMC step surge/yaw, t in [10,15] s', {
+        'max_dtau_paper_N': float(chatter0[0]), 'max_dtau_linear_zone_N': float(chatter1[0]),
+        'max_err_paper': float(err0[0]), 'max_err_linear_zone': float(err1[0])})
+
+
+def test_terminal_term_is_continuous_and_linear_inside_the_zone():
+    ctrl = NtsmcController(NtsmcConfig(linear_zone=0.5), VehicleModel(VehicleParams()))
+    dt, p = 0.01, 5.0 / 3.0
+    c = np.array(ctrl.config.delta) * 3.0 / 5.0
+    e0 = (0.5 / (dt * c)) ** (-1.0 / (p - 1.0))
+    for sign in (1.0, -1.0):
+        inside = ctrl._terminal(sign * e0 * (1 - 1e-12), dt)
+        outside = ctrl._terminal(sign * e0 * (1 + 1e-12), dt)
+        assert_allclose(inside, outside, rtol=1e-9)
+        assert_allclose(outside, sig(sign * e0, 2.0 - p), rtol=1e-9)
+    half = ctrl._terminal(0.5 * e0, dt)
+    assert_allclose(half, 0.5 * ctrl._terminal(e0 * (1 - 1e-15), dt), rtol=1e-9)
+    assert_allclose(dt * c * e0 ** (1.0 - p), 0.5)            # the discrete gain asked for
+    assert_allclose(NtsmcController(NtsmcConfig(), VehicleModel(VehicleParams()))._terminal(
+        0.3 * e0, dt), sig(0.3 * e0, 2.0 - p))                # off: the pure power law
+
+
+@pytest.mark.parametrize('value', [-0.1, 2.0, float('nan'), True])
+def test_linear_zone_range(value):
+    with pytest.raises(ValueError, match='linear_zone'):
+        NtsmcConfig(linear_zone=value)

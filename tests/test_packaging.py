@@ -98,3 +98,17 @@ def test_libraries_do_not_import_rclpy(module):
             'print(bad); sys.exit(1 if bad else 0)')
     proc = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+def test_staleness_policy():
+    from auv_msgs_py.node_runtime import Staleness
+
+    w = Staleness(0.05)
+    assert not w.check(10**9)                   # no input yet: nothing to time out
+    w.fresh(0)
+    assert not w.check(50_000_000)              # exactly the timeout: still fresh
+    assert w.check(50_000_001) and w.stale      # just past it: stale, reported once
+    assert not w.check(60_000_000)
+    assert w.fresh(70_000_000) and not w.stale  # the next valid input ends it
+    with pytest.raises(ValueError, match='timeout'):
+        w.set_timeout(0.0)

@@ -13,9 +13,9 @@ Measured (keys of ``OUT/bench.json``; times are wall clock, ``time.perf_counter`
 * ``plant_step_us``: ``Plant.step`` (RK4); baseline one model derivative evaluation.
 * ``inprocess_realtime_factor``: case1_wave with mpc_apso_ntsmc in process, no bag (and
   ``..._recording`` with the bag).
-* ``graph_realtime_factor``: the same through the lockstep node graph (no recorder), timed
-  from the plant's ``lockstep started`` log line to ``run finished``;
-  ``graph_to_inprocess_ratio`` = graph wall / in-process wall.
+* ``graph_realtime_factor``: the same through the lockstep node graph with the recorder (as
+  ``make run``), timed from the plant's ``lockstep started`` log line to ``run finished``;
+  ``graph_to_inprocess_ratio`` = graph wall / wall of the in-process run with its bag.
 * ``latency_ms``: real-time graph, odometry stamp -> arrival of the setpoint with that stamp at
   a subscriber in this process; baseline the odometry's own arrival (one hop).
 * ``recorder_msgs_per_s``: highest rate at which the recorder node wrote every one of N
@@ -289,12 +289,18 @@ def lockstep_span(log: pathlib.Path) -> float | None:
 
 def bench_graph(cfg: BenchConfig, out: pathlib.Path, domain_id: int,
                 inprocess_wall: float) -> dict[str, Any]:
-    """The same scenario through the lockstep graph (no recorder)."""
+    """The same scenario through the lockstep graph, recorded as ``make run`` does.
+
+    With the recorder the plant starts only when every topic has a matched publisher;
+    without it the plant starts on its two odometry subscribers alone, and a first answer
+    lost before discovery completes stalls the lockstep at t = 0 (seen on a loaded machine).
+    The baseline is therefore the in-process run with its bag.
+    """
     from auv_bringup.launcher import launch_graph
 
     params = scenario_params(cfg, cfg.scenario_s, 'lockstep')
-    res = launch_graph(params, out / 'graph', mode='lockstep', domain_id=domain_id,
-                       timeout=120.0 + 20.0 * cfg.scenario_s)
+    res = launch_graph(params, out / 'graph', bag=out / 'graph' / 'bag', mode='lockstep',
+                       domain_id=domain_id, timeout=60.0 + 5.0 * cfg.scenario_s)
     if not res.ok:
         raise RuntimeError(f'lockstep graph failed: {res.message}; logs in {out / "graph"}')
     span = lockstep_span(pathlib.Path(res.logs['plant']))
@@ -518,7 +524,7 @@ def format_table(r: dict[str, Any]) -> str:
          f"with bag {r['inprocess_realtime_factor_recording']:.1f}",
          f"{r['recording_cost_ratio']:.2f}x wall", status['inprocess_realtime_factor']),
         ('lockstep graph RTF', f"{r['graph_realtime_factor']:.1f}",
-         f"in-process {r['inprocess_realtime_factor']:.1f}",
+         f"in-process with bag {r['inprocess_realtime_factor_recording']:.1f}",
          f"{r['graph_to_inprocess_ratio']:.1f}x wall", status['graph_realtime_factor']),
         ('odom->setpoint latency p50 / p99', f"{lat['p50']:.2f} / {lat['p99']:.2f} ms",
          f"odometry {odo['p50']:.2f} / {odo['p99']:.2f} ms",
@@ -554,7 +560,7 @@ def run_benchmarks(cfg: BenchConfig, out: pathlib.Path, domain_id: int,
                        ('velocity controller and plant', lambda: bench_inner(cfg)),
                        ('in-process runner', lambda: bench_inprocess(cfg, out)),
                        ('lockstep graph', lambda: bench_graph(
-                           cfg, out, domain_id, results['inprocess_wall_s']))):
+                           cfg, out, domain_id, results['inprocess_recording_wall_s']))):
         log(f'[bench] {label} ...')
         results.update(fun())
     bench = _BenchNode(domain_id)

@@ -42,7 +42,7 @@ from auv_dynamics.plant import PitchLimitExceeded, Plant
 from auv_dynamics.plant_config import PARAMS
 from auv_msgs_py import conversions as cv
 from auv_msgs_py.geometry import time_to_ns
-from auv_msgs_py.node_runtime import RejectionLog, run_node, RunFinished, StartupError
+from auv_msgs_py.node_runtime import RejectionLog, run_node, RunFinished, Staleness, StartupError
 from auv_msgs_py.params import declare, values
 from auv_msgs_py.qos import qos_for
 from auv_msgs_py.shared import default_config_path
@@ -77,7 +77,7 @@ class PlantNode(Node):
         self.progress_every = max(1, int(round(5.0 / cfg['dt'])))   # log every 5 s sim time
         self.thrust = np.zeros(5)
         self.thrust_ns: int | None = None           # stamp of the setpoint in use
-        self.thrust_wall = -np.inf                  # wall time it arrived (realtime)
+        self.staleness = Staleness(cfg['input_timeout'])   # realtime: wall-clock ns
         self.current = np.zeros(3)
         self.current_ns: int | None = None
         self.wrench = np.zeros(5)
@@ -121,7 +121,7 @@ class PlantNode(Node):
             return
         self.thrust = np.clip(thrust, self.t_min, self.t_max)
         self.thrust_ns = ns
-        self.thrust_wall = time.monotonic()
+        self.staleness.fresh(time.monotonic_ns())
         self.try_advance()
 
     def on_current(self, msg) -> None:
@@ -214,10 +214,9 @@ class PlantNode(Node):
 
     # -- realtime -------------------------------------------------------------------------------
     def realtime_tick(self) -> None:
-        if time.monotonic() - self.thrust_wall > self.cfg['input_timeout']:
-            if np.any(self.thrust != 0.0):
-                self.get_logger().warning('setpoints stale: zero thrust',
-                                          throttle_duration_sec=1.0)
+        if self.staleness.check(time.monotonic_ns()):
+            self.get_logger().warning('setpoints stale: zero thrust (safe output)')
+        if self.staleness.stale or self.staleness.last_ns is None:
             self.thrust = np.zeros(5)
         self.advance()
         state = self.plant.state

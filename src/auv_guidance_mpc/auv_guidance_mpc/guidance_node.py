@@ -28,7 +28,7 @@ from std_msgs.msg import Float64MultiArray
 from auv_guidance_mpc.core import GuidanceCore, STATUS_FIELDS
 from auv_guidance_mpc.node_config import PARAMS, settings_from_params
 from auv_msgs_py import conversions as cv
-from auv_msgs_py.node_runtime import RejectionLog, run_node, StartupError
+from auv_msgs_py.node_runtime import RejectionLog, run_node, Staleness, StartupError
 from auv_msgs_py.params import declare, values
 from auv_msgs_py.qos import qos_for
 
@@ -47,8 +47,7 @@ class GuidanceNode(Node):
             raise StartupError(f'guidance: {exc}') from None
         self.cfg = cfg
         self.last_ns: int | None = None           # stamp of the last sample answered
-        self.last_valid_clock: int | None = None  # node clock at the last valid odometry
-        self.stale = False
+        self.staleness = Staleness(cfg['odom_timeout'])
         self.pub_cmd = self.create_publisher(TwistStamped, '/auv/cmd_vel',
                                              qos_for('/auv/cmd_vel'))
         self.pub_ref = self.create_publisher(Odometry, '/auv/guidance/reference',
@@ -70,6 +69,7 @@ class GuidanceNode(Node):
         for p in params:
             if p.name == 'odom_timeout':
                 self.cfg = {**self.cfg, 'odom_timeout': p.value}
+                self.staleness.set_timeout(p.value)
         return SetParametersResult(successful=True)
 
     def on_odometry(self, msg: Odometry) -> None:
@@ -84,9 +84,7 @@ class GuidanceNode(Node):
                     f'stamp went backwards ({ns} ns after {self.last_ns} ns)'))
             return                                  # equal: a lockstep re-send
         self.last_ns = ns
-        self.last_valid_clock = self.get_clock().now().nanoseconds
-        if self.stale:
-            self.stale = False
+        if self.staleness.fresh(self.get_clock().now().nanoseconds):
             self.get_logger().info('odometry resumed')
         try:
             out = self.core.update(ns, eta, nu)
@@ -103,15 +101,13 @@ class GuidanceNode(Node):
         """Zero velocity command (the documented safe output) with a status saying why."""
         self.pub_cmd.publish(cv.twist_to_msg(ns, np.zeros(5)))
         status = dict.fromkeys(STATUS_FIELDS, float('nan'))
-        status.update(stamp=ns * 1e-9, solved=0.0, success=success, stale=float(self.stale))
+        status.update(stamp=ns * 1e-9, solved=0.0, success=success,
+                      stale=float(self.staleness.stale))
         self.pub_status.publish(cv.status_to_msg(status))
 
     def watchdog(self) -> None:
-        if self.last_valid_clock is None or self.stale:
-            return
         now = self.get_clock().now().nanoseconds
-        if now - self.last_valid_clock > self.cfg['odom_timeout'] * 1e9:
-            self.stale = True
+        if self.staleness.check(now):
             self.get_logger().warning(
                 f"no valid odometry for {self.cfg['odom_timeout']} s: zero velocity command")
             self.publish_safe(now)

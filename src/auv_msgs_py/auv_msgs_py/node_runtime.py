@@ -13,7 +13,7 @@ import os
 import re
 import sys
 
-__all__ = ['run_node', 'StartupError', 'RunFinished', 'RejectionLog']
+__all__ = ['run_node', 'StartupError', 'RunFinished', 'RejectionLog', 'Staleness']
 
 
 class StartupError(RuntimeError):
@@ -91,3 +91,38 @@ class RejectionLog:
         if now - self._last.get(key, -1e18) >= self._period:
             self._last[key] = now
             self._logger.error(f'rejected {what}: {text} ({self.count} rejected so far)')
+
+
+class Staleness:
+    """The one staleness policy of the graph (pure logic; times are ROS-time nanoseconds).
+
+    Every consumer of commands or state (guidance, velocity controller, allocator, driver)
+    holds one: :meth:`fresh` on each valid input, :meth:`check` from a watchdog timer. After
+    ``timeout`` seconds without a valid input the node goes to its documented safe output,
+    says so in its status (``stale``) and recovers at the next valid input.
+    """
+
+    def __init__(self, timeout: float) -> None:
+        self.set_timeout(timeout)
+        self.last_ns: int | None = None
+        self.stale = False
+
+    def set_timeout(self, timeout: float) -> None:
+        """Change the timeout [s] (> 0)."""
+        if not timeout > 0.0:
+            raise ValueError(f'timeout: expected a time > 0 s, got {timeout!r}')
+        self.timeout = float(timeout)
+        self._timeout_ns = int(round(timeout * 1e9))
+
+    def fresh(self, now_ns: int) -> bool:
+        """Record a valid input at ``now_ns``; True when it ends a stale period."""
+        self.last_ns = now_ns
+        resumed, self.stale = self.stale, False
+        return resumed
+
+    def check(self, now_ns: int) -> bool:
+        """True exactly once, when the input has just become stale."""
+        if self.last_ns is None or self.stale or now_ns - self.last_ns <= self._timeout_ns:
+            return False
+        self.stale = True
+        return True

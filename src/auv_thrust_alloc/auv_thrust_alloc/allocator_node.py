@@ -29,7 +29,7 @@ from std_srvs.srv import SetBool
 from auv_msgs_py import conversions as cv
 from auv_msgs_py.config_io import ConfigError, load_yaml, section
 from auv_msgs_py.contract import THRUSTER_NAMES
-from auv_msgs_py.node_runtime import RejectionLog, run_node, StartupError
+from auv_msgs_py.node_runtime import RejectionLog, run_node, Staleness, StartupError
 from auv_msgs_py.params import declare, values
 from auv_msgs_py.qos import qos_for
 from auv_msgs_py.shared import default_config_path
@@ -52,9 +52,8 @@ class AllocatorNode(Node):
             raise StartupError(f'allocator: {exc}') from None
         self.cfg = cfg
         self.armed = bool(cfg['auto_arm'])
-        self.last_wrench_ns: int | None = None       # ROS time of the last valid wrench
+        self.staleness = Staleness(cfg['wrench_timeout'])
         self.last_stamp: int | None = None           # stamp of the last valid wrench
-        self.stale = False
         self.pub_setpoint = self.create_publisher(
             JointState, '/auv/thrusters/setpoint', qos_for('/auv/thrusters/setpoint'))
         self.pub_status = self.create_publisher(
@@ -76,6 +75,7 @@ class AllocatorNode(Node):
         for p in params:
             if p.name == 'wrench_timeout':
                 self.cfg = {**self.cfg, 'wrench_timeout': p.value}
+                self.staleness.set_timeout(p.value)
         return SetParametersResult(successful=True)
 
     def publish_armed(self) -> None:
@@ -102,10 +102,8 @@ class AllocatorNode(Node):
                 f'stamp went backwards ({ns} ns after {self.last_stamp} ns)'))
             return
         self.last_stamp = ns
-        self.last_wrench_ns = self.get_clock().now().nanoseconds
-        if self.stale:
+        if self.staleness.fresh(self.get_clock().now().nanoseconds):
             self.get_logger().info('wrench input resumed')
-            self.stale = False
         result = self.allocator.allocate(tau)
         thrust = result.thrust if self.armed else np.zeros(5)
         if not self.armed:
@@ -115,15 +113,12 @@ class AllocatorNode(Node):
     def publish(self, ns: int, thrust: np.ndarray, result) -> None:
         self.pub_setpoint.publish(cv.thrust_to_msg(ns, thrust, THRUSTER_NAMES))
         self.pub_status.publish(cv.status_to_msg(status_fields(
-            ns, thrust, result, self.allocator, self.armed, self.stale)))
+            ns, thrust, result, self.allocator, self.armed, self.staleness.stale)))
 
     def watchdog(self) -> None:
         """Zero thrust once the wrench input is older than ``wrench_timeout``."""
         now = self.get_clock().now().nanoseconds
-        if self.last_wrench_ns is None or self.stale:
-            return
-        if now - self.last_wrench_ns > self.cfg['wrench_timeout'] * 1e9:
-            self.stale = True
+        if self.staleness.check(now):
             self.get_logger().warning(
                 f"no wrench for {self.cfg['wrench_timeout']} s: zero thrust (safe output)")
             self.publish(now, np.zeros(5), None)

@@ -23,7 +23,7 @@ from std_msgs.msg import Bool
 from auv_msgs_py import conversions as cv
 from auv_msgs_py.config_io import ConfigError, load_yaml, section
 from auv_msgs_py.contract import THRUSTER_NAMES
-from auv_msgs_py.node_runtime import RejectionLog, run_node, StartupError
+from auv_msgs_py.node_runtime import RejectionLog, run_node, Staleness, StartupError
 from auv_msgs_py.params import declare, ParamSpec, values
 from auv_msgs_py.qos import qos_for
 from auv_msgs_py.shared import default_config_path
@@ -55,7 +55,7 @@ class MockDriverNode(Node):
         self.lo, self.hi = np.asarray(geometry.t_min), np.asarray(geometry.t_max)
         self.armed = False
         self.setpoint = np.zeros(5)
-        self.setpoint_wall = -np.inf
+        self.staleness = Staleness(cfg['setpoint_timeout'])   # wall-clock ns
         self.pub = self.create_publisher(JointState, '/auv/thrusters/applied',
                                          qos_for('/auv/thrusters/applied'))
         self.create_subscription(JointState, '/auv/thrusters/setpoint', self.on_setpoint,
@@ -76,10 +76,12 @@ class MockDriverNode(Node):
             self.rejections.reject('setpoint', exc)
             return
         self.setpoint = np.clip(thrust, self.lo, self.hi)
-        self.setpoint_wall = time.monotonic()
+        self.staleness.fresh(time.monotonic_ns())
 
     def tick(self) -> None:
-        fresh = time.monotonic() - self.setpoint_wall <= self.cfg['setpoint_timeout']
+        if self.staleness.check(time.monotonic_ns()):
+            self.get_logger().warning('setpoints stale: zero thrust')
+        fresh = self.staleness.last_ns is not None and not self.staleness.stale
         applied = self.setpoint if (self.armed and fresh) else np.zeros(5)
         self.pub.publish(cv.thrust_to_msg(self.get_clock().now().nanoseconds, applied,
                                           THRUSTER_NAMES))

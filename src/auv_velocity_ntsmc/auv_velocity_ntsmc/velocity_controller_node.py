@@ -30,7 +30,7 @@ from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
 from auv_msgs_py import conversions as cv
-from auv_msgs_py.node_runtime import RejectionLog, run_node, StartupError
+from auv_msgs_py.node_runtime import RejectionLog, run_node, Staleness, StartupError
 from auv_msgs_py.params import declare, values
 from auv_msgs_py.qos import qos_for
 from auv_msgs_py.shared import default_config_path
@@ -58,8 +58,7 @@ class VelocityControllerNode(Node):
         self.odom: dict[int, tuple] = {}
         self.cmd: dict[int, np.ndarray] = {}
         self.last_ns: int | None = None
-        self.last_input_clock: int | None = None
-        self.stale = False
+        self.staleness = Staleness(cfg['input_timeout'])
         self.pending = None                      # validated settings to swap in
         self.pub_wrench = self.create_publisher(WrenchStamped, '/auv/wrench_cmd',
                                                 qos_for('/auv/wrench_cmd'))
@@ -128,9 +127,7 @@ class VelocityControllerNode(Node):
                     f'stamp went backwards ({ns} ns after {self.last_ns} ns)'))
             return
         self.last_ns = ns
-        self.last_input_clock = self.get_clock().now().nanoseconds
-        if self.stale:
-            self.stale = False
+        if self.staleness.fresh(self.get_clock().now().nanoseconds):
             self.get_logger().info('input resumed')
         if self.pending is not None:
             self.core.retune(self.pending)
@@ -152,14 +149,11 @@ class VelocityControllerNode(Node):
         self.pub_status.publish(cv.status_to_msg({
             'stamp': ns * 1e-9, 'error': nan5, 's': nan5, 'eps': nan5,
             'disturbance_estimate': nan5, 'rbf_weight_norm': float('nan'),
-            'saturated': np.zeros(5), 'v_ref': nan5, 'stale': float(self.stale)}))
+            'saturated': np.zeros(5), 'v_ref': nan5, 'stale': float(self.staleness.stale)}))
 
     def watchdog(self) -> None:
-        if self.last_input_clock is None or self.stale:
-            return
         now = self.get_clock().now().nanoseconds
-        if now - self.last_input_clock > self.cfg['input_timeout'] * 1e9:
-            self.stale = True
+        if self.staleness.check(now):
             self.get_logger().warning(
                 f"no fresh command/odometry for {self.cfg['input_timeout']} s: zero wrench")
             self.publish_safe(now)

@@ -219,3 +219,32 @@ def test_corrupt_parameter_file_is_refused(tmp_path):
     assert proc.returncode == 2
     out = proc.stdout + proc.stderr
     assert '[startup error]' in out and 'Traceback' not in out
+
+
+def test_truncated_bag_to_analysis_and_replay(tmp_path):
+    """A bag cut off by a crash: analyze salvages what is left, replay refuses clearly."""
+    import subprocess
+
+    from graph_util import ROOT, ros_env
+
+    from auv_bringup.run import run_one
+
+    scenario = dataclasses.replace(load_scenario('case1_none'), duration=3.0)
+    run_one(scenario, load_controller('pd_pd'), 'inprocess', tmp_path / 'run', figures=False,
+            progress=False)
+    (mcap_file,) = (tmp_path / 'run' / 'bag').glob('*.mcap')
+    data = mcap_file.read_bytes()
+    mcap_file.write_bytes(data[: int(0.6 * len(data))])          # the crash
+
+    def tool(cmd):
+        return subprocess.run(['bash', '-c', f'source "{ROOT}/env.sh" && exec {cmd}'],
+                              env=ros_env(), capture_output=True, text=True, timeout=120)
+
+    analyze = tool(f'"{ROOT}/install/auv_bringup/lib/auv_bringup/analyze" '
+                   f'{tmp_path / "run" / "bag"} --out {tmp_path / "an"} --no-figures --mae-from 0')
+    assert analyze.returncode == 0, analyze.stdout + analyze.stderr
+    assert 'warning' in analyze.stderr.lower() and 'Traceback' not in analyze.stderr
+    replay = tool(f'"{ROOT}/install/auv_bringup/lib/auv_bringup/replay" '
+                  f'{tmp_path / "run" / "bag"}')
+    assert replay.returncode == 2
+    assert replay.stderr.startswith('error:') and 'Traceback' not in replay.stderr

@@ -38,7 +38,6 @@ import os
 import pathlib
 import platform
 import re
-import signal
 import subprocess
 import sys
 import threading
@@ -84,7 +83,7 @@ class BenchConfig:
 
     @classmethod
     def quick_run(cls) -> BenchConfig:
-        return cls(True, 8, 200, 2.5, 4.0, (500.0, 2000.0), 0.3)
+        return cls(True, 8, 200, 2.5, 2.0, (500.0, 2000.0), 0.3)
 
 
 def stats(samples: Any, scale: float = 1.0) -> dict[str, float]:
@@ -94,23 +93,12 @@ def stats(samples: Any, scale: float = 1.0) -> dict[str, float]:
             'max': float(arr.max()), 'n': int(arr.size)}
 
 
-def _timed(fun: Callable[[], Any]) -> float:
-    t0 = time.perf_counter()
-    fun()
-    return time.perf_counter() - t0
-
-
 # --- machine ------------------------------------------------------------------------------
 def machine_info() -> dict[str, Any]:
     """Cores, CPU model (``/proc/cpuinfo``), Python and numpy versions, load average."""
-    model = platform.processor() or 'unknown'
-    try:
-        for line in pathlib.Path('/proc/cpuinfo').read_text().splitlines():
-            if line.startswith('model name'):
-                model = line.split(':', 1)[1].strip()
-                break
-    except OSError:
-        pass
+    info = pathlib.Path('/proc/cpuinfo')
+    hit = re.search(r'^model name\s*:\s*(.+)$', info.read_text() if info.exists() else '', re.M)
+    model = hit.group(1).strip() if hit else (platform.processor() or 'unknown')
     usable = len(os.sched_getaffinity(0)) if hasattr(os, 'sched_getaffinity') else None
     return {'cores': os.cpu_count(), 'usable_cores': usable, 'cpu_model': model,
             'python': platform.python_version(), 'numpy': np.__version__,
@@ -272,18 +260,14 @@ def bench_inprocess(cfg: BenchConfig, out: pathlib.Path) -> dict[str, Any]:
             'recording_cost_ratio': recorded.wall_s / plain.wall_s}
 
 
-_LOG_TIME = re.compile(r'^\[\w+\] \[(\d+\.\d+)\] \[plant\]: (.*)$')
+_MARK = re.compile(r'^\[\w+\] \[(\d+\.\d+)\] \[plant\]: (lockstep started|run finished)', re.M)
 
 
 def lockstep_span(log: pathlib.Path) -> float | None:
     """Wall seconds between the plant's 'lockstep started' and 'run finished' log lines."""
-    start = end = None
-    for line in log.read_text(errors='replace').splitlines():
-        hit = _LOG_TIME.match(line.strip())
-        if hit and hit.group(2).startswith('lockstep started'):
-            start = float(hit.group(1))
-        elif hit and hit.group(2).startswith('run finished'):
-            end = float(hit.group(1))
+    marks = {m.group(2): float(m.group(1))
+             for m in _MARK.finditer(log.read_text(errors='replace'))}
+    start, end = marks.get('lockstep started'), marks.get('run finished')
     return end - start if start is not None and end is not None and end > start else None
 
 
@@ -291,10 +275,9 @@ def bench_graph(cfg: BenchConfig, out: pathlib.Path, domain_id: int,
                 inprocess_wall: float) -> dict[str, Any]:
     """The same scenario through the lockstep graph, recorded as ``make run`` does.
 
-    With the recorder the plant starts only when every topic has a matched publisher;
-    without it the plant starts on its two odometry subscribers alone, and a first answer
-    lost before discovery completes stalls the lockstep at t = 0 (seen on a loaded machine).
-    The baseline is therefore the in-process run with its bag.
+    Without the recorder's readiness gate the plant starts on its odometry subscribers alone
+    and a first answer lost to discovery stalls the lockstep at t = 0 (seen under load), so
+    the graph records and the baseline is the in-process run with its bag.
     """
     from auv_bringup.launcher import launch_graph
 
@@ -362,23 +345,28 @@ def bench_latency(cfg: BenchConfig, out: pathlib.Path, bench: _BenchNode,
                                            qos_for(SETPOINT)),
             bench.node.create_subscription(Odometry, ODOMETRY, recorder(ODOMETRY),
                                            qos_for(ODOMETRY))]
+    startup = 3.0 if cfg.quick else 5.0     # the plant runs from its start, the chain later
     try:
-        res = launch_graph(scenario_params(cfg, cfg.latency_s, 'realtime'), out / 'realtime',
-                           mode='realtime', domain_id=domain_id, timeout=60.0 + cfg.latency_s)
+        res = launch_graph(scenario_params(cfg, cfg.latency_s + startup, 'realtime'),
+                           out / 'realtime', mode='realtime', domain_id=domain_id,
+                           timeout=60.0 + cfg.latency_s)
     finally:
         time.sleep(0.2)
         for sub in subs:
             bench.node.destroy_subscription(sub)
     if not res.ok:
         raise RuntimeError(f'real-time graph failed: {res.message}; logs in {out / "realtime"}')
-    result: dict[str, Any] = {'latency_graph_s': cfg.latency_s}
-    for name, key in ((SETPOINT, 'latency_ms'), (ODOMETRY, 'odometry_latency_ms')):
-        pairs = np.array(arrivals[name], dtype=np.int64).reshape(-1, 2)
-        if pairs.shape[0] < 10:
-            raise RuntimeError(f'{name}: only {pairs.shape[0]} messages arrived; '
-                               f'logs in {out / "realtime"}')
-        pairs = pairs[pairs[:, 0] >= pairs[0, 0] + 500_000_000]   # skip the first 0.5 s
-        lat = (pairs[:, 1] - pairs[:, 0]) * 1e-6
+    odom = np.array(arrivals[ODOMETRY], dtype=np.int64).reshape(-1, 2)
+    setp = np.array(arrivals[SETPOINT], dtype=np.int64).reshape(-1, 2)
+    # only setpoints answering an odometry (safe outputs carry the time they were sent)
+    setp = setp[np.isin(setp[:, 0], odom[:, 0])]
+    if setp.shape[0] < 10:
+        raise RuntimeError(f'{SETPOINT}: only {setp.shape[0]} answers to odometry arrived; '
+                           f'logs in {out / "realtime"}')
+    first = setp[0, 0] + 500_000_000          # skip the first 0.5 s of the chain
+    result: dict[str, Any] = {'latency_window_s': (odom[-1, 0] - first) * 1e-9}
+    for key, pairs in (('latency_ms', setp), ('odometry_latency_ms', odom)):
+        lat = np.diff(pairs[pairs[:, 0] >= first], axis=1)[:, 0] * 1e-6
         result[key] = {'p50': float(np.percentile(lat, 50)),
                        'p99': float(np.percentile(lat, 99)), 'max': float(lat.max()),
                        'n': int(lat.size)}
@@ -388,18 +376,19 @@ def bench_latency(cfg: BenchConfig, out: pathlib.Path, bench: _BenchNode,
 
 
 def _recorder_process(bag: pathlib.Path, run_dir: pathlib.Path, domain_id: int):
-    from auv_bringup.launcher import executable_path, write_param_files
+    from auv_bringup.launcher import executable_path, NodeProcess, write_param_files
 
     files = write_param_files({'recorder': {
         'output': str(bag), 'topics': [SETPOINT], 'wait_for': [SETPOINT], 'settle_time': 0.3,
         'chunk_size': 65536}}, run_dir)
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), PYTHONUNBUFFERED='1')
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    log = open(run_dir / f'{bag.name}.log', 'w')  # noqa: SIM115 (closed with the process)
-    proc = subprocess.Popen([str(executable_path('auv_bringup', 'recorder')), '--ros-args',
-                             '--params-file', str(files['recorder'])], env=env, stdout=log,
-                            stderr=subprocess.STDOUT, start_new_session=True)
-    return proc, log
+    log = run_dir / f'{bag.name}.log'
+    with open(log, 'w') as out:
+        proc = subprocess.Popen([str(executable_path('auv_bringup', 'recorder')), '--ros-args',
+                                 '--params-file', str(files['recorder'])], env=env,
+                                stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
+    return NodeProcess('recorder', proc, log)
 
 
 def bench_recorder(cfg: BenchConfig, out: pathlib.Path, bench: _BenchNode,
@@ -419,7 +408,10 @@ def bench_recorder(cfg: BenchConfig, out: pathlib.Path, bench: _BenchNode,
     n_base = 20000 if not cfg.quick else 2000
     with BagWriter(out / 'recorder' / 'writer_baseline') as writer:
         writer.add_topic(SETPOINT, 'sensor_msgs/msg/JointState')
-        wall = _timed(lambda: [writer.write(SETPOINT, i, data) for i in range(n_base)])
+        t0 = time.perf_counter()
+        for i in range(n_base):
+            writer.write(SETPOINT, i, data)
+        wall = time.perf_counter() - t0
     result: dict[str, Any] = {'bag_writer_msgs_per_s': n_base / wall, 'recorder_ladder': []}
     pub = bench.node.create_publisher(JointState, SETPOINT, qos_for(SETPOINT))
     ready = threading.Event()
@@ -432,13 +424,13 @@ def bench_recorder(cfg: BenchConfig, out: pathlib.Path, bench: _BenchNode,
             n = max(200, int(min(rate, 20000.0) * cfg.recorder_s))
             bag = out / 'recorder' / f'rate_{"max" if math.isinf(rate) else int(rate)}'
             ready.clear()
-            proc, log = _recorder_process(bag, out / 'recorder', domain_id)
+            node = _recorder_process(bag, out / 'recorder', domain_id)
             try:
                 deadline = time.monotonic() + 30.0
                 while not (ready.is_set() and pub.get_subscription_count() > 0):
-                    if time.monotonic() > deadline or proc.poll() is not None:
+                    if time.monotonic() > deadline or node.proc.poll() is not None:
                         raise RuntimeError(f'recorder for {bag.name} did not get ready; '
-                                           f'log {log.name}')
+                                           f'log {node.log}')
                     time.sleep(0.02)
                 period = 0.0 if math.isinf(rate) else 1.0 / rate
                 t0 = time.perf_counter()
@@ -451,14 +443,7 @@ def bench_recorder(cfg: BenchConfig, out: pathlib.Path, bench: _BenchNode,
                 pub.wait_for_all_acked(Duration(seconds=5.0))
                 time.sleep(0.3)
             finally:
-                if proc.poll() is None:
-                    proc.send_signal(signal.SIGINT)
-                try:
-                    proc.wait(15.0)
-                except subprocess.TimeoutExpired:
-                    proc.kill()
-                    proc.wait(5.0)
-                log.close()
+                node.stop(timeout=15.0)         # SIGINT: the recorder closes its bag
             meta = yaml.safe_load((bag / 'metadata.yaml').read_text())
             written = int(meta['rosbag2_bagfile_information']['message_count'])
             achieved = n / sent_s
@@ -499,7 +484,8 @@ def evaluate_targets(results: dict[str, Any]) -> dict[str, dict[str, Any]]:
 
 def format_table(r: dict[str, Any]) -> str:
     """The human-readable summary: figure, same-run baseline, ratio, target status."""
-    g, status = r['guidance_step_ms'], {t['key']: t['status'] for t in r['targets'].values()}
+    g = r['guidance_step_ms']
+    status = {t['key']: f"{t['target']}: {t['status']}" for t in r['targets'].values()}
 
     def ms(d):
         return f"{d['median']:.3f} / {d['p99']:.3f} ms"
@@ -533,14 +519,10 @@ def format_table(r: dict[str, Any]) -> str:
          f"BagWriter {r['bag_writer_msgs_per_s']:.0f} msg/s",
          f"{r['recorder_ratio_to_bag_writer']:.2f}x", ''),
     ]
-    head = ('figure', 'value', 'baseline (same run)', 'ratio', 'target')
+    head = ('figure', 'value', 'baseline (same run)', 'ratio', 'target (issue 7)')
     widths = [max(len(str(row[i])) for row in rows + [head]) for i in range(5)]
     lines = ['  '.join(str(c).ljust(w) for c, w in zip(row, widths, strict=True)).rstrip()
              for row in [head, tuple('-' * w for w in widths)] + rows]
-    lines.append('')
-    for name, t in r['targets'].items():
-        value = 'n/a' if t['value'] is None else f"{t['value']:.3g}"
-        lines.append(f"target {name} {t['target']}: {value} -> {t['status']}")
     m = r['machine']
     lines.append(f"machine: {m['cores']} cores, {m['cpu_model']}, load average "
                  f"{m['load_average_start'][0]:.2f} -> {m['load_average_end'][0]:.2f}; "
@@ -551,10 +533,9 @@ def format_table(r: dict[str, Any]) -> str:
 def run_benchmarks(cfg: BenchConfig, out: pathlib.Path, domain_id: int,
                    log: Callable[[str], None] = print) -> dict[str, Any]:
     """Every benchmark in turn; returns the results (the content of ``bench.json``)."""
-    results: dict[str, Any] = {'quick': cfg.quick, 'machine': machine_info(),
-                               'git_commit': git_commit(), 'domain_id': domain_id,
-                               'created_utc': dt.datetime.now(dt.UTC).isoformat(
-                                   timespec='seconds')}
+    now = dt.datetime.now(dt.UTC).isoformat(timespec='seconds')
+    results: dict[str, Any] = {'quick': cfg.quick, 'machine': machine_info(), 'created_utc': now,
+                               'git_commit': git_commit(), 'domain_id': domain_id}
     t0 = time.monotonic()
     for label, fun in (('guidance solvers', lambda: bench_guidance(cfg)),
                        ('velocity controller and plant', lambda: bench_inner(cfg)),

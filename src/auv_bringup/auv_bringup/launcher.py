@@ -40,8 +40,9 @@ NODES = (
 )
 
 
-#: Input timeout of the controllers and the allocator in real-time mode [s] (5 periods).
-REALTIME_TIMEOUT = 0.05
+#: Input timeout of the controllers and the allocator in real-time mode [s] (1.5 periods
+#: of the 100 Hz loop: one late sample is tolerated, a dead input is not).
+REALTIME_TIMEOUT = 0.015
 
 
 def executable_path(package: str, executable: str) -> pathlib.Path:

@@ -56,8 +56,8 @@ class GuidanceNode(Node):
                                                 qos_for('/auv/guidance/status'))
         self.create_subscription(Odometry, '/auv/odometry', self.on_odometry,
                                  qos_for('/auv/odometry'))
-        # Checked at half the timeout: the safe output follows within 1.5 timeouts.
-        self.create_timer(min(0.05, 0.5 * cfg['odom_timeout']), self.watchdog)
+        # Checked at a third of the timeout: the safe output follows within 4/3 timeouts.
+        self.create_timer(min(0.05, cfg['odom_timeout'] / 3.0), self.watchdog)
         self.add_on_set_parameters_callback(self.on_set_parameters)
         self.get_logger().info(f"guidance ready: method={cfg['method']} "
                                f"profile={cfg['profile']} Ts={cfg['Ts']} s "

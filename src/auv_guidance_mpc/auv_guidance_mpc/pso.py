@@ -20,8 +20,12 @@ iteration; all random numbers of a solve are drawn in one call from the injected
 ``numpy.random.Generator``.
 
 Implementation note: the swarm is stored dimension-major, shape (D, N), so every update is
-a handful of in-place ufunc calls on contiguous arrays; the fitness receives the
-(N, D) transposed view.
+a handful of in-place ufunc calls on contiguous arrays (about twenty per iteration: at this
+size numpy's per-call overhead, not arithmetic, sets the pace); the buffers, including the
+random slab, are kept from solve to solve. A generic fitness receives the (N, D) transposed
+view; a :class:`QuadraticPenaltyFitness` is evaluated in place by one matrix product
+(:meth:`QuadraticPenaltyFitness.swarm_kernel`). Drawing the ``(2 n_iter + 2) D N`` uniforms
+(204,000 for the paper's swarm) is a fixed cost of about 0.3-0.4 ms here.
 """
 
 from __future__ import annotations

@@ -62,8 +62,8 @@ class AllocatorNode(Node):
         self.create_subscription(WrenchStamped, '/auv/wrench_cmd', self.on_wrench,
                                  qos_for('/auv/wrench_cmd'))
         self.create_service(SetBool, '~/arm', self.on_arm)
-        # Checked at half the timeout: the safe output follows within 1.5 timeouts.
-        self.create_timer(min(0.05, 0.5 * cfg['wrench_timeout']), self.watchdog)
+        # Checked at a third of the timeout: the safe output follows within 4/3 timeouts.
+        self.create_timer(min(0.05, cfg['wrench_timeout'] / 3.0), self.watchdog)
         self.publish_armed()
         self.add_on_set_parameters_callback(self.on_set_parameters)
         self.get_logger().info(f"allocator ready: saturation={cfg['saturation']} "

@@ -69,8 +69,8 @@ class VelocityControllerNode(Node):
                                  qos_for('/auv/odometry'))
         self.create_subscription(TwistStamped, '/auv/cmd_vel', self.on_command,
                                  qos_for('/auv/cmd_vel'))
-        # Checked at half the timeout: the safe output follows within 1.5 timeouts.
-        self.create_timer(min(0.05, 0.5 * cfg['input_timeout']), self.watchdog)
+        # Checked at a third of the timeout: the safe output follows within 4/3 timeouts.
+        self.create_timer(min(0.05, cfg['input_timeout'] / 3.0), self.watchdog)
         self.add_on_set_parameters_callback(self.on_set_parameters)
         self.get_logger().info(f"velocity controller ready: law={cfg['law']} "
                                f"rbf={cfg['rbf.enabled']} vehicle={self.vehicle_file}")

@@ -1,0 +1,114 @@
+"""``make bench`` works and writes a well-formed ``bench.json`` (no timing assertions: a
+benchmark is not a test)."""
+
+import json
+import math
+import subprocess
+
+from graph_util import DOMAIN_ID, ROOT, ros_env
+import pytest
+
+from auv_bringup.bench import evaluate_targets, lockstep_span, main, TARGETS
+
+#: Keys of issue 7 and of the benchmark brief (dotted paths into bench.json).
+REQUIRED = [f'guidance_step_ms.{s}.{q}' for s in ('apso', 'pso', 'qp') for q in ('median', 'p99')]
+REQUIRED += ['apso_ratio_to_qp', 'apso_gap.median', 'apso_gap.max', 'pso_gap.median',
+             'pso_gap.max', 'velocity_step_us.median', 'velocity_pd_step_us.median',
+             'plant_step_us.median', 'plant_derivative_us.median', 'inprocess_wall_s',
+             'inprocess_realtime_factor', 'inprocess_realtime_factor_recording',
+             'graph_wall_s', 'graph_realtime_factor', 'graph_to_inprocess_ratio',
+             'latency_ms.p50', 'latency_ms.p99', 'odometry_latency_ms.p50',
+             'recorder_msgs_per_s', 'bag_writer_msgs_per_s', 'machine.cores',
+             'machine.cpu_model', 'git_commit', 'targets']
+GAPS = ('apso_gap', 'pso_gap')  # >= 0 up to the QP tolerance; 0 is allowed
+
+
+def _get(data, path):
+    for part in path.split('.'):
+        assert isinstance(data, dict) and part in data, f'bench.json: {path} missing'
+        data = data[part]
+    return data
+
+
+def _numbers(data, path=''):
+    """(path, value) of every numeric leaf (bools excluded)."""
+    if isinstance(data, dict):
+        for key, value in data.items():
+            yield from _numbers(value, f'{path}.{key}' if path else key)
+    elif isinstance(data, list):
+        for i, value in enumerate(data):
+            yield from _numbers(value, f'{path}[{i}]')
+    elif isinstance(data, (int, float)) and not isinstance(data, bool):
+        yield path, data
+
+
+@pytest.fixture(scope='module')
+def quick_bench(tmp_path_factory):
+    out = tmp_path_factory.mktemp('bench') / 'tmp'
+    cmd = f'source "{ROOT}/env.sh" && exec python -m auv_bringup.bench --quick --out "{out}"'
+    done = subprocess.run(['bash', '-c', cmd], cwd=ROOT, env=ros_env(DOMAIN_ID),
+                          capture_output=True, text=True, timeout=300)
+    return out, done
+
+
+@pytest.mark.graph
+def test_quick_bench_runs_and_prints_the_table(quick_bench):
+    out, done = quick_bench
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    for text in ('APSO step', 'lockstep graph RTF', 'latency', 'recorder', 'bench.json'):
+        assert text in done.stdout
+    assert done.stdout.count('met') >= len(TARGETS)
+
+
+@pytest.mark.graph
+def test_bench_json_is_well_formed(quick_bench):
+    out, done = quick_bench
+    assert done.returncode == 0, done.stderr[-3000:]
+    data = json.loads((out / 'bench.json').read_text())
+    assert data['quick'] is True
+    for path in REQUIRED:
+        _get(data, path)
+    assert data['git_commit'] and data['machine']['cpu_model']
+    checked = 0
+    for path, value in _numbers(data):
+        assert math.isfinite(value), f'{path} = {value}'
+        if path.startswith(GAPS):
+            assert value >= -1e-6, f'{path} = {value}'
+        elif not path.startswith(('machine.load_average', 'domain_id')):
+            assert value > 0, f'{path} = {value}'
+        checked += 1
+    assert checked > 40
+    assert set(data['targets']) == {t[0] for t in TARGETS}
+    for name, target in data['targets'].items():
+        assert target['status'] == ('met' if target['met'] else 'not met'), name
+        assert target['value'] == pytest.approx(_get(data, target['key']))
+    assert data['latency_ms']['n'] >= 10 and data['recorder_ladder']
+
+
+def test_targets_are_judged_against_their_bounds():
+    results = {'guidance_step_ms': {'apso': {'median': 0.9}, 'qp': {'median': 0.2}},
+               'inprocess_realtime_factor': 50.0, 'latency_ms': {'p99': 2.5}}
+    got = {t['key']: t for t in evaluate_targets(results).values()}
+    assert got['guidance_step_ms.apso.median']['status'] == 'met'
+    assert got['guidance_step_ms.qp.median']['status'] == 'not met'
+    assert got['inprocess_realtime_factor']['met']            # the bound itself is met
+    assert got['latency_ms.p99']['status'] == 'not met'
+    missing = got['graph_realtime_factor']
+    assert missing['value'] is None and missing['status'] == 'not met'
+
+
+def test_lockstep_span_reads_the_plant_log(tmp_path):
+    log = tmp_path / 'plant.log'
+    log.write_text('[INFO] [100.000000000] [plant]: waiting for odometry subscribers\n'
+                   '[INFO] [101.250000000] [plant]: lockstep started at t = 0\n'
+                   '[INFO] [103.000000000] [plant]: progress: t = 5.00 s of 10 s\n'
+                   '[INFO] [104.750000000] [plant]: run finished at t = 10.00 s\n')
+    assert lockstep_span(log) == pytest.approx(3.5)
+    log.write_text('[INFO] [101.25] [plant]: lockstep started at t = 0\n')
+    assert lockstep_span(log) is None                     # no end: the caller uses total wall
+
+
+def test_bench_refuses_to_overwrite_a_result(tmp_path, capsys):
+    (tmp_path / 'bench.json').write_text('{}')
+    assert main(['--quick', '--out', str(tmp_path)]) == 2
+    assert 'holds a benchmark already' in capsys.readouterr().err

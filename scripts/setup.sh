@@ -43,9 +43,13 @@ if [ ! -f "$build_stamp" ] || [ "$(cat "$build_stamp")" != "$src_hash" ]; then
   echo "[setup] colcon build"
   # shellcheck disable=SC1091
   . "$VENV/bin/activate"
-  colcon --log-base log build --base-paths src --build-base build --install-base install \
-    --event-handlers console_cohesion- summary+ status- >/dev/null \
-    || { echo "[setup] colcon build failed; see log/latest_build" >&2; exit 1; }
+  mkdir -p log
+  if ! colcon --log-base log build --base-paths src --build-base build --install-base install \
+      --event-handlers console_cohesion- summary+ status- > log/colcon_build.txt 2>&1; then
+    tail -n 30 log/colcon_build.txt >&2
+    echo "[setup] colcon build failed; full output in log/colcon_build.txt" >&2
+    exit 1
+  fi
   echo "$src_hash" > "$build_stamp"
 fi
 echo "[setup] ready ($ros_mode ROS, venv $VENV, workspace install/)"

@@ -227,7 +227,8 @@ def compute_metrics(run: RunData, mae_from: float = 20.0) -> dict:
 
 def _compute(run: RunData, mae_from: float) -> dict:
     t = np.asarray(run.t, dtype=float)
-    window = np.asarray(run.stamps_ns) >= int(round(mae_from * 1e9))
+    stamps = np.asarray(run.stamps_ns)
+    window = stamps - (stamps[0] if stamps.size else 0) >= int(round(mae_from * 1e9))
     err = tracking_error(run)[window]
     stats = _column_stats(err)
     n_window = int(np.isfinite(err).all(axis=1).sum())

@@ -424,6 +424,9 @@ def read_bag(path: str | pathlib.Path) -> BagContents:
     return BagContents(path, series, truncated, notes, expected)
 
 
+_EXACT_TOL_NS = 1000
+
+
 def _last_per_stamp(stamps: NDArray[np.int64]) -> NDArray[np.intp]:
     """Indices of the last message of each distinct stamp (``stamps`` sorted)."""
     return np.flatnonzero(np.append(stamps[1:] != stamps[:-1], stamps.size > 0))
@@ -438,8 +441,12 @@ def _align(target: NDArray[np.int64], stamps: NDArray[np.int64], values: NDArray
     if not stamps.size:
         return out, np.zeros(target.size, dtype=bool)
     if join == 'exact':
-        idx = np.clip(np.searchsorted(stamps, target), 0, stamps.size - 1)
-        ok = stamps[idx] == target
+        # 'Exact' up to 1 us: status topics carry their stamp as float seconds, which cannot
+        # hold a wall-clock stamp (real-time runs) to the nanosecond.
+        hi = np.clip(np.searchsorted(stamps, target), 0, stamps.size - 1)
+        lo = np.maximum(hi - 1, 0)
+        idx = np.where(np.abs(stamps[lo] - target) < np.abs(stamps[hi] - target), lo, hi)
+        ok = np.abs(stamps[idx] - target) <= _EXACT_TOL_NS
     else:
         idx = np.maximum(np.searchsorted(stamps, target, side='right') - 1, 0)
         ok = (stamps[idx] <= target) & (target - stamps[idx] <= hold_max_ns)
@@ -470,7 +477,9 @@ class RunData:
     path : str
         The bag.
     stamps_ns, t : NDArray, shape (N,)
-        Sample stamps [ns] (int64) and times [s] (simulation time, not shifted to zero).
+        Sample stamps [ns] (int64) and time since the first sample [s]: the simulation time
+        in lockstep and in-process runs (which start at 0), the mission time in real-time
+        runs (whose stamps are wall-clock).
     eta, nu : NDArray[np.float64], shape (N, 5)
         ``/auv/odometry``: pose ``[x, y, z, theta, psi]`` [m, rad] (psi wrapped to
         [-pi, pi]) and body velocity ``[u, v, w, q, r]`` [m/s, rad/s].
@@ -580,7 +589,8 @@ class RunData:
         if coverage[SETPOINT] == 0.0 and THRUSTER_STATUS in bag:
             thrust = aligned(THRUSTER_STATUS, 'thrust', 5)
         return cls(
-            path=str(bag.path), stamps_ns=stamps, t=stamps.astype(float) * 1e-9,
+            path=str(bag.path), stamps_ns=stamps,
+            t=(stamps - (stamps[0] if stamps.size else 0)).astype(float) * 1e-9,
             eta=eta, nu=nu,
             eta_ref=aligned(REFERENCE, 'eta', 5, 'exact'),
             eta_ref_dot=aligned(REFERENCE, 'twist5', 5, 'exact'),

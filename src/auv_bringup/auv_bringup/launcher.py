@@ -40,9 +40,10 @@ NODES = (
 )
 
 
-#: Input timeout of the controllers and the allocator in real-time mode [s] (1.5 periods
-#: of the 100 Hz loop: one late sample is tolerated, a dead input is not).
-REALTIME_TIMEOUT = 0.015
+#: Input timeout of the controllers and the allocator in real-time mode [s]: 3 periods of
+#: the 100 Hz loop, so that late samples on a loaded machine do not make it flap (15 ms
+#: did, measured) while a dead input still gives the safe output within a few periods.
+REALTIME_TIMEOUT = 0.03
 
 
 def executable_path(package: str, executable: str) -> pathlib.Path:

@@ -8,7 +8,9 @@ the two produce the same numbers. Per odometry sample at stamp ``t_n``:
   spec 5.9);
 * ``method='pd'``: the PD outer loop of spec 8.1 runs at every sample.
 
-Times are integer nanoseconds so that "every Ts" is exact on a 0.01 s grid.
+Times are integer nanoseconds so that "every Ts" is exact on a 0.01 s grid. The reference
+time starts at the first odometry sample: ``t = 0`` in lockstep and in-process runs (whose
+stamps start at 0), the start of the mission in real time (whose stamps are wall-clock).
 """
 
 from __future__ import annotations
@@ -113,6 +115,7 @@ class GuidanceCore:
     def reset(self) -> None:
         """Forget the held command and the solver state."""
         self._last_solve_ns: int | None = None
+        self._t0_ns: int | None = None
         self._held = np.zeros(5)
         self._last_status = dict.fromkeys(STATUS_FIELDS, float('nan'))
         if self.mpc is not None:
@@ -128,11 +131,13 @@ class GuidanceCore:
             From the guidance law for non-finite or out-of-range input (the node turns it
             into its safe output).
         """
-        t = ns * 1e-9
+        if self._t0_ns is None:
+            self._t0_ns = ns
+        t = (ns - self._t0_ns) * 1e-9              # reference time [s]
         eta_ref = np.asarray(self.reference.eta(t), dtype=float)
         eta_dot_ref = np.asarray(self.reference.eta_dot(t), dtype=float)
         status = dict(self._last_status)
-        status.update(stamp=t, solved=0.0, stale=0.0)
+        status.update(stamp=ns * 1e-9, solved=0.0, stale=0.0)
         if self.pd is not None:
             self._held = self.pd.step(t, eta, nu, self.reference)
             status.update(solved=1.0, success=1.0)

@@ -47,6 +47,7 @@ class GuidanceNode(Node):
             raise StartupError(f'guidance: {exc}') from None
         self.cfg = cfg
         self.last_ns: int | None = None           # stamp of the last sample answered
+        self.last_answer: tuple = ()              # its messages, re-sent on a repeated stamp
         self.staleness = Staleness(cfg['odom_timeout'])
         self.pub_cmd = self.create_publisher(TwistStamped, '/auv/cmd_vel',
                                              qos_for('/auv/cmd_vel'))
@@ -82,7 +83,10 @@ class GuidanceNode(Node):
             if ns < self.last_ns:
                 self.rejections.reject('odometry', cv.MessageError(
                     f'stamp went backwards ({ns} ns after {self.last_ns} ns)'))
-            return                                  # equal: a lockstep re-send
+            else:                                   # a lockstep re-send: answer it again
+                for pub, out_msg in self.last_answer:
+                    pub.publish(out_msg)
+            return
         self.last_ns = ns
         if self.staleness.fresh(self.get_clock().now().nanoseconds):
             self.get_logger().info('odometry resumed')
@@ -92,10 +96,13 @@ class GuidanceNode(Node):
             self.rejections.reject('sample (zero command)', exc)
             self.publish_safe(ns, success=0.0)
             return
-        self.pub_cmd.publish(cv.twist_to_msg(ns, out.v_cmd))
-        self.pub_ref.publish(cv.odometry_to_msg(ns, out.eta_ref, out.eta_dot_ref,
-                                                child_frame_id='reference'))
-        self.pub_status.publish(cv.status_to_msg(out.status))
+        self.last_answer = (
+            (self.pub_cmd, cv.twist_to_msg(ns, out.v_cmd)),
+            (self.pub_ref, cv.odometry_to_msg(ns, out.eta_ref, out.eta_dot_ref,
+                                              child_frame_id='reference')),
+            (self.pub_status, cv.status_to_msg(out.status)))
+        for pub, out_msg in self.last_answer:
+            pub.publish(out_msg)
 
     def publish_safe(self, ns: int, success: float = 1.0) -> None:
         """Zero velocity command (the documented safe output) with a status saying why."""

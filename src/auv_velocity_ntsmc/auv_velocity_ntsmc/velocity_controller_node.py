@@ -58,6 +58,7 @@ class VelocityControllerNode(Node):
         self.odom: dict[int, tuple] = {}
         self.cmd: dict[int, np.ndarray] = {}
         self.last_ns: int | None = None
+        self.last_answer: tuple = ()             # messages of the last sample, for re-sends
         self.staleness = Staleness(cfg['input_timeout'])
         self.pending = None                      # validated settings to swap in
         self.pub_wrench = self.create_publisher(WrenchStamped, '/auv/wrench_cmd',
@@ -125,6 +126,9 @@ class VelocityControllerNode(Node):
             if ns < self.last_ns:
                 self.rejections.reject('sample', cv.MessageError(
                     f'stamp went backwards ({ns} ns after {self.last_ns} ns)'))
+            else:                                   # a lockstep re-send: answer it again
+                for pub, out_msg in self.last_answer:
+                    pub.publish(out_msg)
             return
         self.last_ns = ns
         if self.staleness.fresh(self.get_clock().now().nanoseconds):
@@ -139,8 +143,10 @@ class VelocityControllerNode(Node):
             self.rejections.reject('sample (zero wrench)', exc)
             self.publish_safe(ns)
             return
-        self.pub_wrench.publish(cv.wrench_to_msg(ns, tau))
-        self.pub_status.publish(cv.status_to_msg(status))
+        self.last_answer = ((self.pub_wrench, cv.wrench_to_msg(ns, tau)),
+                            (self.pub_status, cv.status_to_msg(status)))
+        for pub, out_msg in self.last_answer:
+            pub.publish(out_msg)
 
     def publish_safe(self, ns: int) -> None:
         """Zero wrench (the documented safe output) and a status saying why."""

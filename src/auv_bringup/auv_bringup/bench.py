@@ -11,19 +11,16 @@ Measured (keys of ``OUT/bench.json``; times are wall clock, ``time.perf_counter`
   optimality gap against DAQP on the same instances (a second pass with ``compute_gap``).
 * ``velocity_step_us``: ``VelocityCore.update`` with NTSMC + RBF; baseline the velocity PD.
 * ``plant_step_us``: ``Plant.step`` (RK4); baseline one model derivative evaluation.
-* ``inprocess_realtime_factor``: case1_wave with mpc_apso_ntsmc in process, no bag (and
-  ``..._recording`` with the bag).
+* ``inprocess_realtime_factor``: case1_wave / mpc_apso_ntsmc in process, no bag (``_recording``).
 * ``graph_realtime_factor``: the same through the lockstep node graph with the recorder (as
   ``make run``), timed from the plant's ``lockstep started`` log line to ``run finished``;
   ``graph_to_inprocess_ratio`` = graph wall / wall of the in-process run with its bag.
 * ``latency_ms``: real-time graph, odometry stamp -> arrival of the setpoint with that stamp at
   a subscriber in this process; baseline the odometry's own arrival (one hop).
-* ``recorder_msgs_per_s``: highest rate at which the recorder node wrote every one of N
-  setpoints published from this process (count from its bag's ``metadata.yaml``); baseline
-  the in-process ``BagWriter`` rate.
+* ``recorder_msgs_per_s``: highest rate at which the recorder node wrote all N setpoints sent
+  from this process (its bag's ``metadata.yaml``); baseline the in-process ``BagWriter``.
 
-Benchmarks are not tests: nothing here fails on a slow number; targets of issue 7 are
-reported as 'met' / 'not met'.
+Benchmarks are not tests: a slow number fails nothing; issue 7's targets read 'met' / 'not met'.
 """
 
 from __future__ import annotations
@@ -79,7 +76,8 @@ class BenchConfig:
     @classmethod
     def full(cls) -> BenchConfig:
         return cls(False, 300, 3000, 100.0, 10.0,
-                   (500.0, 1000.0, 2000.0, 5000.0, 10000.0, 20000.0, math.inf), 2.0)
+                   (500.0, 1000.0, 2000.0, 3000.0, 4000.0, 5000.0, 7000.0, 10000.0, 20000.0,
+                    math.inf), 2.0)
 
     @classmethod
     def quick_run(cls) -> BenchConfig:
@@ -91,6 +89,10 @@ def stats(samples: Any, scale: float = 1.0) -> dict[str, float]:
     arr = np.asarray(samples, dtype=float) * scale
     return {'median': float(np.median(arr)), 'p99': float(np.percentile(arr, 99)),
             'max': float(arr.max()), 'n': int(arr.size)}
+
+
+def _ratio(data: dict[str, Any], key: str, base: str) -> float:
+    return data[key]['median'] / data[base]['median']
 
 
 # --- machine ------------------------------------------------------------------------------
@@ -163,17 +165,15 @@ def bench_guidance(cfg: BenchConfig) -> dict[str, Any]:
             g.step(t, eta, nu, ref)
             times[name].append(clock() - t0)
     out: dict[str, Any] = {'guidance_step_ms': {n: stats(v, 1e3) for n, v in times.items()}}
-    step = out['guidance_step_ms']
-    out['apso_ratio_to_qp'] = step['apso']['median'] / step['qp']['median']
-    out['pso_ratio_to_qp'] = step['pso']['median'] / step['qp']['median']
+    out['apso_ratio_to_qp'] = _ratio(out['guidance_step_ms'], 'apso', 'qp')
+    out['pso_ratio_to_qp'] = _ratio(out['guidance_step_ms'], 'pso', 'qp')
     for name in ('apso', 'pso'):
         g = make(solvers[name], True)
         gaps = []
         for t, eta, nu in instances:
             g.reset()
             gaps.append(g.step(t, eta, nu, ref).gap)
-        gaps = np.asarray(gaps)
-        gaps = gaps[np.isfinite(gaps)]          # NaN only where DAQP failed (none expected)
+        gaps = np.asarray(gaps)[np.isfinite(gaps)]   # NaN only where DAQP failed (none seen)
         out[f'{name}_gap'] = {'median': float(np.median(gaps)), 'max': float(gaps.max()),
                               'n': int(gaps.size)}
     return out
@@ -222,20 +222,17 @@ def bench_inner(cfg: BenchConfig) -> dict[str, Any]:
     for k in range(n):
         if k % 500 == 0:
             plant.reset()
-        t0 = clock()
-        plant.step(taus[k], current, wrench)
-        t1 = clock()
-        t_step.append(t1 - t0)
         state[:5], state[5:] = plant.state.eta, plant.state.nu_r
-        t1 = clock()
+        t0 = clock()
         plant.model.state_derivative(state, taus[k], current)
-        t_der.append(clock() - t1)
+        t1 = clock()
+        plant.step(taus[k], current, wrench)
+        t_der.append(t1 - t0)
+        t_step.append(clock() - t1)
     out = {'velocity_step_us': stats(t_nt, 1e6), 'velocity_pd_step_us': stats(t_pd, 1e6),
            'plant_step_us': stats(t_step, 1e6), 'plant_derivative_us': stats(t_der, 1e6)}
-    out['velocity_ratio_to_pd'] = (out['velocity_step_us']['median']
-                                   / out['velocity_pd_step_us']['median'])
-    out['plant_ratio_to_derivative'] = (out['plant_step_us']['median']
-                                        / out['plant_derivative_us']['median'])
+    out['velocity_ratio_to_pd'] = _ratio(out, 'velocity_step_us', 'velocity_pd_step_us')
+    out['plant_ratio_to_derivative'] = _ratio(out, 'plant_step_us', 'plant_derivative_us')
     return out
 
 
@@ -301,7 +298,7 @@ class _BenchNode:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
 
-        self.context = rclpy.Context()
+        self.rclpy, self.context = rclpy, rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain_id)
         self.node = rclpy.create_node('bench', context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
@@ -315,13 +312,11 @@ class _BenchNode:
             self.executor.spin_once(timeout_sec=0.05)
 
     def close(self) -> None:
-        import rclpy
-
         self._stop.set()
         self._thread.join(5.0)
         self.executor.shutdown()
         self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
+        self.rclpy.try_shutdown(context=self.context)
 
 
 def bench_latency(cfg: BenchConfig, out: pathlib.Path, bench: _BenchNode,
@@ -354,17 +349,20 @@ def bench_latency(cfg: BenchConfig, out: pathlib.Path, bench: _BenchNode,
         time.sleep(0.2)
         for sub in subs:
             bench.node.destroy_subscription(sub)
-    if not res.ok:
-        raise RuntimeError(f'real-time graph failed: {res.message}; logs in {out / "realtime"}')
+    fatal = [ln for ln in pathlib.Path(res.logs['plant']).read_text(errors='replace')
+             .splitlines() if '[FATAL]' in ln]
+    note = 'ok' if res.ok else f'{res.message}; ' + (fatal[0] if fatal else 'see the logs')
     odom = np.array(arrivals[ODOMETRY], dtype=np.int64).reshape(-1, 2)
     setp = np.array(arrivals[SETPOINT], dtype=np.int64).reshape(-1, 2)
     # only setpoints answering an odometry (safe outputs carry the time they were sent)
     setp = setp[np.isin(setp[:, 0], odom[:, 0])]
     if setp.shape[0] < 10:
-        raise RuntimeError(f'{SETPOINT}: only {setp.shape[0]} answers to odometry arrived; '
-                           f'logs in {out / "realtime"}')
+        raise RuntimeError(f'{SETPOINT}: only {setp.shape[0]} answers to odometry arrived '
+                           f'(real-time graph: {note}); logs in {out / "realtime"}')
     first = setp[0, 0] + 500_000_000          # skip the first 0.5 s of the chain
-    result: dict[str, Any] = {'latency_window_s': (odom[-1, 0] - first) * 1e-9}
+    # a run that ends early (e.g. the plant stops on its pitch guard) still measured latency
+    result: dict[str, Any] = {'latency_window_s': (odom[-1, 0] - first) * 1e-9,
+                              'realtime_graph_ok': res.ok, 'realtime_graph_note': note}
     for key, pairs in (('latency_ms', setp), ('odometry_latency_ms', odom)):
         lat = np.diff(pairs[pairs[:, 0] >= first], axis=1)[:, 0] * 1e-6
         result[key] = {'p50': float(np.percentile(lat, 50)),
@@ -524,6 +522,8 @@ def format_table(r: dict[str, Any]) -> str:
     lines = ['  '.join(str(c).ljust(w) for c, w in zip(row, widths, strict=True)).rstrip()
              for row in [head, tuple('-' * w for w in widths)] + rows]
     m = r['machine']
+    if not r.get('realtime_graph_ok', True):
+        lines.append(f"note: the real-time graph ended early: {r['realtime_graph_note']}")
     lines.append(f"machine: {m['cores']} cores, {m['cpu_model']}, load average "
                  f"{m['load_average_start'][0]:.2f} -> {m['load_average_end'][0]:.2f}; "
                  f"commit {r['git_commit']}" + ('; QUICK run' if r['quick'] else ''))

@@ -180,8 +180,9 @@ class _Workspace:
         self.x_view = self.x.T
         self.x_view.flags.writeable = False
         self.x_raw = np.empty((dim, n))
-        self.keep = np.empty((dim, n))
-        self.diff = np.empty((3, dim, n))
+        self.hit = np.empty((dim, n), dtype=bool)
+        self.gbest = np.empty((dim, n))
+        self.diff = np.empty((2, dim, n))
         self.cost = np.empty(n)
         self.pcost = np.empty(n)
         self.better = np.empty(n, dtype=bool)
@@ -295,11 +296,11 @@ class ParticleSwarm:
         pcost[...] = cost
         i_best = int(pcost.argmin())
         gcost = float(pcost[i_best])
-        gbest = pbest[:, i_best:i_best + 1].copy()
+        gbest = ws.gbest                        # g broadcast to every particle (same-shape ops)
+        gbest[...] = pbest[:, i_best:i_best + 1]
 
-        diff, x_raw, keep, better, weight = ws.diff, ws.x_raw, ws.keep, ws.better, ws.weight
-        # velocity terms [c1 r1 (p - x); c2 r2 (g - x); w V], summed by one reduce
-        d_cog, d_soc, d_inert, d_rand = diff[0], diff[1], diff[2], diff[:2]
+        diff, x_raw, hit, better, weight = ws.diff, ws.x_raw, ws.hit, ws.better, ws.weight
+        d_cog, d_soc = diff[0], diff[1]         # c1 r1 (p - x), c2 r2 (g - x)
         # full-size bounds: same-shape ufuncs are faster than column broadcasts
         lo_f = np.repeat(lo_c, n, axis=1)
         hi_f = np.repeat(hi[:, None], n, axis=1)
@@ -328,13 +329,14 @@ class ParticleSwarm:
                     minimum(weight, w_hi, out=weight)
                 else:
                     weight.fill(w_lo)
-                multiply(vel, weight, out=d_inert)
+                multiply(vel, weight, out=vel)
             else:  # constant inertia w, or chi V + chi c r (.) (coef holds chi c1, chi c2)
-                multiply(vel, inertia, out=d_inert)
+                multiply(vel, inertia, out=vel)
             subtract(pbest, x, out=d_cog)
             subtract(gbest, x, out=d_soc)
-            multiply(d_rand, coef[k], out=d_rand)
-            sum_of(diff, axis=0, out=vel)
+            multiply(diff, coef[k], out=diff)
+            add(vel, d_cog, out=vel)
+            add(vel, d_soc, out=vel)
             if clamp:
                 minimum(vel, v_hi, out=vel)
                 maximum(vel, v_lo, out=vel)
@@ -342,8 +344,8 @@ class ParticleSwarm:
             add(x, vel, out=x_raw)
             minimum(x_raw, hi_f, out=x)
             maximum(x, lo_f, out=x)
-            np.equal(x, x_raw, out=keep)
-            multiply(vel, keep, out=vel)
+            np.not_equal(x, x_raw, out=hit)
+            np.putmask(vel, hit, 0.0)
             if kernel is not None:
                 kernel(x_aug, cost)
             else:
@@ -354,7 +356,7 @@ class ParticleSwarm:
             i_best = int(pcost.argmin())
             if pcost[i_best] < gcost:
                 gcost = float(pcost[i_best])
-                gbest = pbest[:, i_best:i_best + 1].copy()
+                gbest[...] = pbest[:, i_best:i_best + 1]
             iterations = k + 1
             if early:
                 history.append(gcost + shift)

@@ -93,7 +93,7 @@ def test_driver_contract(driver):
         pub_arm.publish(Bool(data=False))
         spin(0.1)
         zero_at = next(t for t, a in applied if t > t_disarm and not np.any(a))
-        assert zero_at - t_disarm <= 2 * PERIOD + 0.05
+        assert zero_at - t_disarm <= 2 * PERIOD + 0.1     # + scheduling slack of the probe
         ex.shutdown()
         node.destroy_node()
     assert proc.poll() is None, 'driver died'

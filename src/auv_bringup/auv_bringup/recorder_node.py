@@ -31,7 +31,7 @@ from auv_bringup.recorder_config import PARAMS
 from auv_msgs_py.contract import topic
 from auv_msgs_py.node_runtime import run_node, StartupError
 from auv_msgs_py.params import declare, values
-from auv_msgs_py.qos import qos_for
+from auv_msgs_py.qos import qos_for, RECORDER_QOS
 from auv_msgs_py.shared import message_class
 
 
@@ -55,8 +55,9 @@ class RecorderNode(Node):
             self.writer.add_topic(name, info.type)
             if name == '/auv/run_manifest':
                 continue
+            qos = qos_for(name) if info.qos == 'latched' else RECORDER_QOS
             self.create_subscription(message_class(info.type), name,
-                                     self._callback(name), qos_for(name), raw=True)
+                                     self._callback(name), qos, raw=True)
         if cfg['manifest_file'] and '/auv/run_manifest' in names:
             text = pathlib.Path(cfg['manifest_file']).read_text()
             json.loads(text)  # refuse a malformed manifest early

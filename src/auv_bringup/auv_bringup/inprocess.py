@@ -39,7 +39,7 @@ from auv_guidance_mpc.core import GuidanceCore
 from auv_guidance_mpc.node_config import PARAMS as GUIDANCE_PARAMS
 from auv_guidance_mpc.node_config import settings_from_params as guidance_settings
 from auv_msgs_py import conversions as cv
-from auv_msgs_py.contract import RECORDED_TOPICS, TOPICS
+from auv_msgs_py.contract import RECORDED_TOPICS, TOPICS, WORLD_FRAME
 from auv_msgs_py.params import ParamSpec
 from auv_msgs_py.shared import default_config_path
 from auv_thrust_alloc.allocation import allocation_matrix
@@ -121,9 +121,13 @@ def run_inprocess(params: dict[str, dict[str, Any]], bag: str | pathlib.Path | N
             writer.write('/auv/run_manifest', 0, serialize_message(String(data=manifest)))
         writer.write('/auv/armed', 0, serialize_message(Bool(data=armed)))
 
-    def record(topic: str, ns: int, msg) -> None:
+    def record(topic: str, ns: int, make, *args) -> None:
+        """Write ``make(*args)`` to the bag; nothing is built when not recording."""
         if writer is not None:
-            writer.write(topic, ns, serialize_message(msg))
+            writer.write(topic, ns, serialize_message(make(*args)))
+
+    def thruster_status(ns: int, thrust, result):
+        return cv.status_to_msg(status_fields(ns, thrust, result, allocator, armed, False))
 
     t_log, eta_log, nu_log = [], [], []
     lost = ''
@@ -133,27 +137,26 @@ def run_inprocess(params: dict[str, dict[str, Any]], bag: str | pathlib.Path | N
             ns = n * dt_ns
             state = plant.state
             odom = cv.odometry_to_msg(ns, state.eta, state.nu)
-            record('/auv/odometry', ns, odom)
+            record('/auv/odometry', ns, lambda m: m, odom)
             _, eta, nu = cv.odometry_from_msg(odom)
             t_log.append(ns * 1e-9)
             eta_log.append(eta)
             nu_log.append(nu)
             sample = disturbance.sample(ns * 1e-9)
-            record('/auv/disturbance/current', ns, cv.current_to_msg(ns, sample.current_ned))
-            record('/auv/disturbance/wrench', ns, cv.wrench_to_msg(ns, sample.wrench))
+            record('/auv/disturbance/current', ns, cv.current_to_msg, ns, sample.current_ned)
+            record('/auv/disturbance/wrench', ns, cv.wrench_to_msg, ns, sample.wrench)
             out = guidance.update(ns, eta, nu)
-            record('/auv/cmd_vel', ns, cv.twist_to_msg(ns, out.v_cmd))
-            record('/auv/guidance/reference', ns, cv.odometry_to_msg(
-                ns, out.eta_ref, out.eta_dot_ref, child_frame_id='reference'))
-            record('/auv/guidance/status', ns, cv.status_to_msg(out.status))
+            record('/auv/cmd_vel', ns, cv.twist_to_msg, ns, out.v_cmd)
+            record('/auv/guidance/reference', ns, cv.odometry_to_msg, ns, out.eta_ref,
+                   out.eta_dot_ref, WORLD_FRAME, 'reference')
+            record('/auv/guidance/status', ns, cv.status_to_msg, out.status)
             tau, vstatus = velocity.update(ns, eta, nu, out.v_cmd)
-            record('/auv/wrench_cmd', ns, cv.wrench_to_msg(ns, tau))
-            record('/auv/velocity_controller/status', ns, cv.status_to_msg(vstatus))
+            record('/auv/wrench_cmd', ns, cv.wrench_to_msg, ns, tau)
+            record('/auv/velocity_controller/status', ns, cv.status_to_msg, vstatus)
             result = allocator.allocate(tau)
             thrust = result.thrust if armed else np.zeros(5)
-            record('/auv/thrusters/setpoint', ns, cv.thrust_to_msg(ns, thrust))
-            record('/auv/thrusters/status', ns, cv.status_to_msg(
-                status_fields(ns, thrust, result, allocator, armed, False)))
+            record('/auv/thrusters/setpoint', ns, cv.thrust_to_msg, ns, thrust)
+            record('/auv/thrusters/status', ns, thruster_status, ns, thrust, result)
             if n == steps:       # the graph answers the last state too; the plant stops
                 break
             try:

@@ -32,9 +32,9 @@ class Driver:
         self.pubs = {n: self.node.create_publisher(message_class(topic(n).type), n,
                                                    qos_for(n)) for n in publish}
         self.got = {n: [] for n in record}
-        for n in record:
-            self.node.create_subscription(message_class(topic(n).type), n,
-                                          lambda m, n=n: self.got[n].append(m), qos_for(n))
+        self.subs = [self.node.create_subscription(message_class(topic(n).type), n,
+                                                   lambda m, n=n: self.got[n].append(m),
+                                                   qos_for(n)) for n in record]
         self.ex = SingleThreadedExecutor(context=ctx)
         self.ex.add_node(self.node)
 
@@ -45,8 +45,10 @@ class Driver:
         return predicate()
 
     def connected(self):
+        """Both directions matched: what the node answers must not be lost to discovery."""
         return self.wait(lambda: all(p.get_subscription_count() > 0
-                                     for p in self.pubs.values()))
+                                     for p in self.pubs.values())
+                         and all(s.get_publisher_count() > 0 for s in self.subs))
 
     def close(self):
         self.ex.shutdown()

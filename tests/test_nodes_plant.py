@@ -172,13 +172,14 @@ def test_allocator_node_allocates_and_holds_zero_until_armed(tmp_path):
             node = Node('alloc_driver', context=ctx)
             pub = node.create_publisher(cv.WrenchStamped, '/auv/wrench_cmd',
                                         qos_for('/auv/wrench_cmd'))
-            node.create_subscription(cv.JointState, '/auv/thrusters/setpoint',
-                                     lambda m: got.append(cv.thrust_from_msg(m)),
-                                     qos_for('/auv/thrusters/setpoint'))
+            sub = node.create_subscription(cv.JointState, '/auv/thrusters/setpoint',
+                                           lambda m: got.append(cv.thrust_from_msg(m)),
+                                           qos_for('/auv/thrusters/setpoint'))
             client = node.create_client(SetBool, '/allocator/arm')
             ex = SingleThreadedExecutor(context=ctx)
             ex.add_node(node)
-            assert spin_until(node, ex, lambda: pub.get_subscription_count() > 0, 20.0)
+            assert spin_until(node, ex, lambda: pub.get_subscription_count() > 0
+                              and sub.get_publisher_count() > 0, 20.0)   # both directions
             assert spin_until(node, ex, lambda: client.service_is_ready(), 20.0)
             pub.publish(cv.wrench_to_msg(1, tau))
             bad = cv.wrench_to_msg(2, tau)

@@ -27,43 +27,11 @@ import numpy as np
 from numpy.testing import assert_allclose
 import pytest
 from scipy.optimize import brentq
+from velocity_util import closed_loop, H, last_exit, NOMINAL, TRUTH, ZERO
 
-from auv_dynamics.model import VehicleModel
-from auv_dynamics.params import VehicleParams
-from auv_dynamics.plant import Plant
 from auv_velocity_ntsmc.common import TauLimits
 from auv_velocity_ntsmc.pd_inner import PdConfig, VelocityPdController
 from auv_velocity_ntsmc.smc import SmcConfig, SmcController
-
-H = 0.01
-TRUTH = VehicleParams()
-NOMINAL = VehicleModel(TRUTH)
-ZERO = np.zeros(5)
-
-
-def closed_loop(ctrl, step, duration, dt=H):
-    """Constant command ``step`` (5,) from rest; returns time, error, s, eps, tau, tau_c."""
-    plant = Plant(TRUTH, dt=dt)
-    state = plant.state
-    n = int(round(duration / dt))
-    log = {k: np.empty((n, 5)) for k in ('e', 's', 'eps', 'tau', 'tau_c')}
-    step = np.asarray(step, dtype=float)
-    for k in range(n):
-        res = ctrl.step(dt, state.eta, state.nu, step, ZERO)
-        state = plant.step(res.tau)
-        log['e'][k], log['s'][k], log['eps'][k] = res.e, res.s, res.eps
-        log['tau'][k], log['tau_c'][k] = res.tau, res.tau_unsaturated
-    log['t'] = np.arange(n) * dt
-    return log
-
-
-def last_exit(t, x, band):
-    """First time after which ``|x| <= band`` for the rest of the run (inf: never)."""
-    bad = np.nonzero(np.abs(x) > band)[0]
-    if bad.size == 0:
-        return 0.0
-    return math.inf if bad[-1] == x.size - 1 else float(t[bad[-1] + 1])
-
 
 # -- linear SMC ----------------------------------------------------------------------------------
 SMC_STEPS = {

@@ -3,27 +3,18 @@
 import numpy as np
 from numpy.testing import assert_allclose
 import pytest
+from velocity_util import closed_loop
 
 from auv_dynamics.model import VehicleModel
 from auv_dynamics.params import VehicleParams
-from auv_dynamics.plant import Plant
 from auv_velocity_ntsmc.common import sig
 from auv_velocity_ntsmc.ntsmc import NtsmcConfig, NtsmcController
 
 
 def step_response(linear_zone, steps=1500, dt=0.01):
     ctrl = NtsmcController(NtsmcConfig(linear_zone=linear_zone), VehicleModel(VehicleParams()))
-    plant = Plant(VehicleParams(), dt=dt)
-    v_d = np.array([0.5, 0.0, 0.0, 0.0, 0.05])
-    e, tau = [], []
-    for _ in range(steps):
-        s = plant.state
-        r = ctrl.step(dt, s.eta, s.nu, v_d, np.zeros(5))
-        plant.step(r.tau)
-        e.append(r.e)
-        tau.append(r.tau)
-    return np.array(e), np.array(tau)
-
+    log = closed_loop(ctrl, [0.5, 0.0, 0.0, 0.0, 0.05], steps * dt, dt=dt)
+    return log['e'], log['tau']
 
 def test_linear_zone_removes_the_force_chatter_without_losing_accuracy(report):
     e0, tau0 = step_response(0.0)

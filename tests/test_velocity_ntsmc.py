@@ -39,10 +39,9 @@ import math
 import numpy as np
 from numpy.testing import assert_allclose
 import pytest
+from velocity_util import closed_loop, H, last_exit, NOMINAL, profile, TRUTH, ZERO
 
 from auv_dynamics.model import VehicleModel
-from auv_dynamics.params import VehicleParams
-from auv_dynamics.plant import Plant
 from auv_velocity_ntsmc.common import (
     as_vector,
     CommandPrefilter,
@@ -55,40 +54,10 @@ from auv_velocity_ntsmc.ntsmc import NtsmcConfig, NtsmcController
 from auv_velocity_ntsmc.rbf import RbfConfig
 from auv_velocity_ntsmc.smc import SmcConfig, SmcController
 
-H = 0.01
-TRUTH = VehicleParams()
-NOMINAL = VehicleModel(TRUTH)
-ZERO = np.zeros(5)
 #: Period-2 chatter bound E = (2 h c / 3)^(3/2), c = (beta/alpha) delta (module docstring).
 CHATTER = (2.0 * H * 0.6 * np.array(NtsmcConfig().delta) / 3.0) ** 1.5
 BAND = 1.3 * CHATTER
 
-
-def closed_loop(ctrl, command, duration, *, truth=TRUTH, tau_d=ZERO, nu0=ZERO, dt=H):
-    """Run ``ctrl`` on the RK4 plant; ``command`` is a (5,) constant or ``t -> (v, v_dot)``."""
-    plant = Plant(truth, dt=dt, nu0=nu0)
-    state = plant.state
-    n = int(round(duration / dt))
-    log = {k: np.empty((n, 5)) for k in ('e', 's', 'eps', 'tau', 'tau_c', 'theta')}
-    v_d, v_d_dot = (None, None) if callable(command) else (np.asarray(command, float), ZERO)
-    for k in range(n):
-        if callable(command):
-            v_d, v_d_dot = command(k * dt)
-        res = ctrl.step(dt, state.eta, state.nu, v_d, v_d_dot)
-        state = plant.step(res.tau, tau_disturbance=tau_d)
-        log['e'][k], log['s'][k], log['eps'][k] = res.e, res.s, res.eps
-        log['tau'][k], log['tau_c'][k] = res.tau, res.tau_unsaturated
-        log['theta'][k] = res.disturbance_estimate
-    log['t'] = np.arange(n) * dt
-    return log
-
-
-def last_exit(t, x, band):
-    """First time after which ``|x| <= band`` for the rest of the run (inf: never)."""
-    bad = np.nonzero(np.abs(x) > band)[0]
-    if bad.size == 0:
-        return 0.0
-    return math.inf if bad[-1] == x.size - 1 else float(t[bad[-1] + 1])
 
 
 # -- closed loop, exact model --------------------------------------------------------------------
@@ -167,15 +136,6 @@ def test_step_under_model_mismatch_stays_bounded():
     the error stays at the band (RMS over 10-40 s below ``1.3 E``) for every DOF.
     """
     nominal = VehicleModel(TRUTH.with_model_error(1.0 / 1.2, 1.0 / 1.3))
-    amp = np.array([0.3, 0.1, 0.1, 0.05, 0.05])
-    omega = np.array([0.2, 0.3, 0.25, 0.2, 0.15])
-
-    def profile(t):
-        v, v_dot = amp * np.sin(omega * t), amp * omega * np.cos(omega * t)
-        v[0], v_dot[0] = amp[0] * (1.0 - np.cos(omega[0] * t)), amp[0] * omega[0] * np.sin(
-            omega[0] * t)
-        return v, v_dot
-
     log = closed_loop(NtsmcController(NtsmcConfig(), nominal), profile, 40.0)
     rms = np.sqrt(np.mean(log['e'][log['t'] >= 10.0] ** 2, axis=0))
     assert np.all(rms < BAND), rms

@@ -44,9 +44,9 @@ import numpy as np
 from numpy.testing import assert_allclose
 import pytest
 from scipy.optimize import brentq
+from velocity_util import closed_loop, H, NOMINAL, profile, TRUTH, ZERO
 
 from auv_dynamics.model import VehicleModel
-from auv_dynamics.params import VehicleParams
 from auv_dynamics.plant import Plant
 from auv_velocity_ntsmc.ntsmc import NtsmcConfig, NtsmcController
 from auv_velocity_ntsmc.rbf import (
@@ -57,32 +57,10 @@ from auv_velocity_ntsmc.rbf import (
     RbfConfig,
 )
 
-H = 0.01
-TRUTH = VehicleParams()
-NOMINAL = VehicleModel(TRUTH)
 M_HAT = NOMINAL.m_diag
-ZERO = np.zeros(5)
 TAU_D = np.array([20.0, 0.0, 0.0, 0.0, 5.0])                      # [N, N m], to the plant
 V_CRUISE = np.array([0.5, 0.0, 0.0, 0.0, 0.05])
 
-
-def run(ctrl, command, duration, *, truth=TRUTH, tau_d=ZERO, nu0=ZERO, dt=H):
-    """Closed loop; ``command`` (5,) or ``t -> (v, v_dot)``. Returns a log of arrays."""
-    plant = Plant(truth, dt=dt, nu0=nu0)
-    state = plant.state
-    n = int(round(duration / dt))
-    log = {k: np.empty((n, 5)) for k in ('e', 'eps', 'theta')}
-    log['w_norm'] = np.empty(n)
-    v_d, v_d_dot = (None, None) if callable(command) else (np.asarray(command, float), ZERO)
-    for k in range(n):
-        if callable(command):
-            v_d, v_d_dot = command(k * dt)
-        res = ctrl.step(dt, state.eta, state.nu, v_d, v_d_dot)
-        state = plant.step(res.tau, tau_disturbance=tau_d)
-        log['e'][k], log['eps'][k], log['theta'][k] = res.e, res.eps, res.disturbance_estimate
-        log['w_norm'][k] = res.rbf_weight_norm
-    log['t'] = np.arange(n) * dt
-    return log
 
 
 # -- the network and the law on their own --------------------------------------------------------
@@ -181,7 +159,7 @@ def test_kmeans_centres_recover_clusters_and_width():
 def learned():
     """400 s at 0.5 m/s / 0.05 rad/s with the wrench switched on at t = 0, leak-free law."""
     ctrl = NtsmcController(NtsmcConfig(), NOMINAL, RbfConfig(law='projection'))
-    log = run(ctrl, V_CRUISE, 400.0, tau_d=TAU_D, nu0=V_CRUISE)
+    log = closed_loop(ctrl, V_CRUISE, 400.0, tau_d=TAU_D, nu0=V_CRUISE)
     return ctrl, log
 
 
@@ -211,10 +189,11 @@ def test_compensator_removes_the_terminal_offset(learned):
     weights learned above it is at most a fifth of that (measured 1.2e-7 m/s, 6e-6 rad/s)."""
     ctrl, _ = learned
     no_int = NtsmcConfig(eps_max=(0.0,) * 5)
-    plain = run(NtsmcController(no_int, NOMINAL), V_CRUISE, 20.0, tau_d=TAU_D, nu0=V_CRUISE)
+    plain = closed_loop(NtsmcController(no_int, NOMINAL), V_CRUISE, 20.0, tau_d=TAU_D,
+                        nu0=V_CRUISE)
     comp = NtsmcController(no_int, NOMINAL, RbfConfig(law='projection'))
     comp.rbf.set_weights(ctrl.rbf.weights)
-    with_rbf = run(comp, V_CRUISE, 20.0, tau_d=TAU_D, nu0=V_CRUISE)
+    with_rbf = closed_loop(comp, V_CRUISE, 20.0, tau_d=TAU_D, nu0=V_CRUISE)
     late = plain['t'] >= 10.0
     c = 0.6 * np.array(no_int.delta)
     for j in (0, 4):
@@ -231,23 +210,12 @@ def test_sigma_modification_biases_the_estimate_low():
     250 s to 400 s): leakage trades bias for boundedness. Asserted at 250 s: between 60 % and
     100 %."""
     ctrl = NtsmcController(NtsmcConfig(), NOMINAL, RbfConfig())
-    log = run(ctrl, V_CRUISE, 250.0, tau_d=TAU_D, nu0=V_CRUISE)
+    log = closed_loop(ctrl, V_CRUISE, 250.0, tau_d=TAU_D, nu0=V_CRUISE)
     ratio = -log['theta'][-1, [0, 4]] / TAU_D[[0, 4]]
     assert np.all((ratio > 0.6) & (ratio < 1.0)), ratio
 
 
 # -- model mismatch ------------------------------------------------------------------------------
-AMP = np.array([0.3, 0.1, 0.1, 0.05, 0.05])
-OMEGA = np.array([0.2, 0.3, 0.25, 0.2, 0.15])
-
-
-def profile(t):
-    """Smooth profile from rest: surge 0.3 (1 - cos), the others sines [m/s, rad/s]."""
-    v, v_dot = AMP * np.sin(OMEGA * t), AMP * OMEGA * np.cos(OMEGA * t)
-    v[0], v_dot[0] = AMP[0] * (1.0 - math.cos(OMEGA[0] * t)), AMP[0] * OMEGA[0] * math.sin(
-        OMEGA[0] * t)
-    return v, v_dot
-
 
 @pytest.fixture(scope='module')
 def mismatch_runs():
@@ -255,7 +223,7 @@ def mismatch_runs():
     nominal = VehicleModel(TRUTH.with_model_error(1.0 / 1.2, 1.0 / 1.3))
     out = {}
     for name, rbf in (('rbf', RbfConfig()), ('off', RbfConfig(enabled=False))):
-        log = run(NtsmcController(NtsmcConfig(), nominal, rbf), profile, 60.0)
+        log = closed_loop(NtsmcController(NtsmcConfig(), nominal, rbf), profile, 60.0)
         out[name] = np.sqrt(np.mean(log['e'][log['t'] >= 20.0] ** 2, axis=0))
     return out
 

@@ -16,7 +16,8 @@ mpc_qp_ntsmc:               # exact QP guidance (global optimum of the frozen-J 
   velocity: {law: ntsmc, rbf: true}
 mpc_apso_ntsmc_improved:    # warm start, velocity clamp, nonlinear (rollout) prediction;
   guidance: {method: mpc, profile: improved, prediction: rollout}   # NTSMC without the
-  velocity: {law: ntsmc, rbf: true, linear_zone: 0.5}               # sampled-data chatter
+  velocity: {law: ntsmc, rbf: true, linear_zone: 0.5,               # sampled-data chatter,
+             rbf_signal: error, rbf_gamma: 20.0}                    # error-driven RBF law
 mpc_apso_ntsmc_paper_literal:   # the paper's method with Table 2's +-20 N m moment bounds;
   guidance: {method: mpc, profile: paper}   # feasible only with a vehicle without Munk
   velocity: {law: ntsmc, rbf: true, limits: paper_literal}   # moments (case*_paper_literal)

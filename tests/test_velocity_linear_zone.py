@@ -37,16 +37,19 @@ def test_terminal_term_is_continuous_and_linear_inside_the_zone():
     dt, p = 0.01, 5.0 / 3.0
     c = np.array(ctrl.config.delta) * 3.0 / 5.0
     e0 = (0.5 / (dt * c)) ** (-1.0 / (p - 1.0))
+    z = ctrl.zone_edge(dt)
+    assert_allclose(z, e0, rtol=1e-13)
     for sign in (1.0, -1.0):
-        inside = ctrl._terminal(sign * e0 * (1 - 1e-12), dt)
-        outside = ctrl._terminal(sign * e0 * (1 + 1e-12), dt)
+        inside = ctrl._terminal(sign * e0 * (1 - 1e-12), z)
+        outside = ctrl._terminal(sign * e0 * (1 + 1e-12), z)
         assert_allclose(inside, outside, rtol=1e-9)
         assert_allclose(outside, sig(sign * e0, 2.0 - p), rtol=1e-9)
-    half = ctrl._terminal(0.5 * e0, dt)
-    assert_allclose(half, 0.5 * ctrl._terminal(e0 * (1 - 1e-15), dt), rtol=1e-9)
+    half = ctrl._terminal(0.5 * e0, z)
+    assert_allclose(half, 0.5 * ctrl._terminal(e0 * (1 - 1e-15), z), rtol=1e-9)
     assert_allclose(dt * c * e0 ** (1.0 - p), 0.5)            # the discrete gain asked for
-    assert_allclose(NtsmcController(NtsmcConfig(), VehicleModel(VehicleParams()))._terminal(
-        0.3 * e0, dt), sig(0.3 * e0, 2.0 - p))                # off: the pure power law
+    off = NtsmcController(NtsmcConfig(), VehicleModel(VehicleParams()))
+    assert_allclose(off.zone_edge(dt), 0.0, atol=0.0)
+    assert_allclose(off._terminal(0.3 * e0, off.zone_edge(dt)), sig(0.3 * e0, 2.0 - p))
 
 
 @pytest.mark.parametrize('value', [-0.1, 2.0, float('nan'), True])

@@ -32,8 +32,9 @@ What the tests show (measured, h = 0.01 s, defaults of 7.4 unless stated):
   and without the compensator, and the RMS velocity error is the same (measured within 1 %,
   asserted within 10 %): it is dominated by the chatter floor of the terminal term, which
   the compensator does not touch.
-  The requirement "the compensator reduces the RMS error" is therefore *not met*; it is kept
-  as a strict xfail so that it turns into a failure if a change makes it true.
+  The requirement "the compensator reduces the RMS error" is therefore not met by the spec's
+  design; the improved loop (linear zone + error-driven law, tests/test_velocity_improved.py)
+  meets it.
 * One hour with a random wrench and random current (seeded; dt = 0.05 s, see the test): the
   weight norm stays bounded without drift.
 """
@@ -44,10 +45,9 @@ import numpy as np
 from numpy.testing import assert_allclose
 import pytest
 from scipy.optimize import brentq
-from velocity_util import closed_loop, H, NOMINAL, profile, TRUTH, ZERO
+from velocity_util import closed_loop, H, noisy_hour, NOMINAL, profile, TRUTH, ZERO
 
 from auv_dynamics.model import VehicleModel
-from auv_dynamics.plant import Plant
 from auv_velocity_ntsmc.ntsmc import NtsmcConfig, NtsmcController
 from auv_velocity_ntsmc.rbf import (
     diagonal_centres,
@@ -96,14 +96,27 @@ def test_adaptive_law_step_sign_and_freeze():
     h = rbf.features(np.array([0.5, 0, 0, 0, 0.05]), ZERO)
     rho, s = np.array([0.2, 0.1, 0.3, 0.4, 0.5]), np.array([0.01, -0.02, 0.03, 0.0, 0.02])
     theta0 = rbf.output(h)
-    rbf.step(0.1, h, rho, s)
+    rbf.step(0.1, h, rbf.drive(ZERO, s, rho, np.ones(5, bool)))
     expected = w0 + 0.1 * (-np.outer(h, np.array(cfg.gamma_w) * rho * s) - 0.01 * w0)
     assert_allclose(rbf.weights, expected, rtol=1e-13)
     assert rbf.output(h)[0] < theta0[0] and rbf.output(h)[1] > theta0[1]
     rbf.set_weights(w0)
-    rbf.step(0.1, h, rho, s, freeze=np.array([True, False, False, False, True]))
+    rbf.step(0.1, h, rho * s, freeze=np.array([True, False, False, False, True]))
     assert_allclose(rbf.weights[:, [0, 4]], w0[:, [0, 4]], atol=0.0)
     assert_allclose(rbf.weights[:, 1:4], expected[:, 1:4], rtol=1e-13)
+
+
+def test_learning_signals():
+    """``rho_s``: ``rho .* s`` whatever the gate; ``error``: ``e`` where the gate is open, 0
+    elsewhere; the error law needs the linear zone (it learns inside it)."""
+    e, s, rho = np.array([1e-3, -2e-3, 0.1, -0.2, 0.0]), np.full(5, 0.3), np.full(5, 0.5)
+    gate = np.array([True, True, False, False, True])
+    assert_allclose(RbfCompensator(RbfConfig(), M_HAT).drive(e, s, rho, gate), rho * s)
+    assert_allclose(RbfCompensator(RbfConfig(signal='error'), M_HAT).drive(e, s, rho, gate),
+                    [1e-3, -2e-3, 0.0, 0.0, 0.0], atol=0.0)
+    with pytest.raises(ValueError, match=r"rbf.signal: 'error' .* needs ntsmc.linear_zone > 0"):
+        NtsmcController(NtsmcConfig(), NOMINAL, RbfConfig(signal='error'))
+    NtsmcController(NtsmcConfig(), NOMINAL, RbfConfig(signal='error', enabled=False))
 
 
 def test_sigma_law_fixed_point():
@@ -113,7 +126,7 @@ def test_sigma_law_fixed_point():
     h = rbf.features(np.full(5, 0.1), np.full(5, 0.01))
     rho, s = np.full(5, 0.1), np.array([0.01, -0.01, 0.02, 0.0, -0.03])
     for _ in range(4000):
-        rbf.step(0.01, h, rho, s)
+        rbf.step(0.01, h, rho * s)
     assert_allclose(rbf.weights, -np.outer(h, np.array(cfg.gamma_w) * rho * s) / 0.5,
                     rtol=1e-6, atol=1e-12)
 
@@ -127,7 +140,7 @@ def test_projection_keeps_columns_inside_w_max(law):
     norms = []
     for _ in range(3000):
         nu, e = rng.uniform(-1, 1, 5) * np.array(cfg.v_max), rng.normal(0, 0.05, 5)
-        rbf.step(0.01, rbf.features(nu, e), np.full(5, 0.5), np.full(5, -0.05))
+        rbf.step(0.01, rbf.features(nu, e), np.full(5, 0.5 * -0.05))
         norms.append(np.linalg.norm(rbf.weights, axis=0))
     norms = np.array(norms)
     assert norms.max() <= 0.3 * (1.0 + 1e-12)
@@ -237,13 +250,6 @@ def test_mismatch_tracking_bounded_and_compensator_harmless(mismatch_runs):
     assert_allclose(mismatch_runs['rbf'], mismatch_runs['off'], rtol=0.10)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    'Requirement not met with the spec 7.3/7.4 design: the RMS error is set by the discrete '
-    'chatter floor of sig(e)^(1/3), which the compensator does not reduce (see module doc).'))
-def test_compensator_reduces_rms_error_under_mismatch(mismatch_runs):
-    assert np.all(mismatch_runs['rbf'] <= 0.9 * mismatch_runs['off'])
-
-
 # -- one hour, noisy disturbance ---------------------------------------------------------------
 def test_one_hour_noisy_disturbance_keeps_weights_bounded():
     """3600 s with model mismatch, a seeded random wrench (uniform, +-20 N / +-5 N m around a
@@ -261,25 +267,9 @@ def test_one_hour_noisy_disturbance_keeps_weights_bounded():
     Measured: maximum 0.049 (first half) and 0.045 (second half); max |e| 0.13 (current
     jumps).
     """
-    dt, duration = 0.05, 3600.0
     nominal = VehicleModel(TRUTH.with_model_error(1.0 / 1.2, 1.0 / 1.3))
-    ctrl = NtsmcController(NtsmcConfig(), nominal, RbfConfig())
-    rng = np.random.default_rng(20240601)
-    plant = Plant(TRUTH, dt=dt)
-    state = plant.state
-    n = int(round(duration / dt))
-    hold = int(round(0.1 / dt))
-    w_norm, e_max = np.empty(n), 0.0
-    scale, bias = np.array([20.0, 20.0, 20.0, 5.0, 5.0]), np.array([10.0, 0.0, 0.0, 0.0, 2.0])
-    for k in range(n):
-        if k % hold == 0:
-            tau_d = bias + scale * rng.uniform(-1.0, 1.0, 5)
-            current = 0.1 * rng.uniform(0.0, 1.0, 3)
-        v_d, v_d_dot = profile(k * dt)
-        res = ctrl.step(dt, state.eta, state.nu, v_d, v_d_dot)
-        state = plant.step(res.tau, current_ned=current, tau_disturbance=tau_d)
-        w_norm[k] = res.rbf_weight_norm
-        e_max = max(e_max, float(np.abs(res.e).max()))
+    w_norm, e_max = noisy_hour(NtsmcController(NtsmcConfig(), nominal, RbfConfig()))
+    n = w_norm.size
     assert np.all(np.isfinite(w_norm))
     assert w_norm.max() < RbfConfig().w_max
     assert w_norm[n // 2:].max() <= 1.2 * w_norm[: n // 2].max()
@@ -296,6 +286,7 @@ def test_one_hour_noisy_disturbance_keeps_weights_bounded():
     ({'lambda_sigma': -0.01}, r'lambda_sigma: must be >= 0'),
     ({'law': 'gradient'}, r"law: expected one of \('sigma', 'projection', 'both'\)"),
     ({'w_max': -1.0}, r'w_max: must be > 0'),
+    ({'signal': 'sliding'}, r"signal: expected one of \('rho_s', 'error'\)"),
     ({'v_max': (2, 2, 2, 0.5, 0)}, r'v_max: every entry must be > 0'),
     ({'dv_max': (0.15, 0.1, 0.1, 0.05, np.nan)}, r'dv_max: entries must be finite'),
     ({'centres': np.zeros((14, 10))}, r'centres: expected finite entries of shape \(15, 10\)'),
@@ -314,13 +305,13 @@ def test_rbf_config_errors(kwargs, match):
     (lambda: RbfCompensator(RbfConfig(), M_HAT[:4]), r'm_hat: expected shape \(5,\)'),
     (lambda: RbfCompensator(RbfConfig(), M_HAT).set_weights(np.zeros((5, 15))),
      r'w: expected finite entries of shape \(15, 5\)'),
-    (lambda: RbfCompensator(RbfConfig(), M_HAT).step(H, np.ones(15), np.ones(5), ZERO,
+    (lambda: RbfCompensator(RbfConfig(), M_HAT).step(H, np.ones(15), ZERO,
                                                      freeze=[True]), r'freeze: expected shape'),
-    (lambda: RbfCompensator(RbfConfig(), M_HAT).step(H, np.ones(14), np.ones(5), ZERO),
+    (lambda: RbfCompensator(RbfConfig(), M_HAT).step(H, np.ones(14), ZERO),
      r'h: expected finite entries of shape \(15,\)'),
-    (lambda: RbfCompensator(RbfConfig(), M_HAT).step(H, np.ones(15), [np.nan] * 5, ZERO),
-     r'rho: entries must be finite'),
-    (lambda: RbfCompensator(RbfConfig(), M_HAT).step(0.0, np.ones(15), ZERO, ZERO),
+    (lambda: RbfCompensator(RbfConfig(), M_HAT).step(H, np.ones(15), [np.nan] * 5),
+     r'y: entries must be finite'),
+    (lambda: RbfCompensator(RbfConfig(), M_HAT).step(0.0, np.ones(15), ZERO),
      r'dt: must be a finite step > 0'),
 ])
 def test_rbf_call_errors(call, match):

@@ -55,3 +55,30 @@ def last_exit(t, x, band):
     if bad.size == 0:
         return 0.0
     return math.inf if bad[-1] == x.size - 1 else float(t[bad[-1] + 1])
+
+
+def noisy_hour(ctrl, *, dt=0.05, duration=3600.0, seed=20240601):
+    """The noisy long run of the RBF tests: ``ctrl`` (its nominal model is the caller's
+    choice) on the true plant with a seeded random wrench (uniform +-20 N / +-5 N m around a
+    10 N / 2 N m bias) and a random NED current (0.1 rand m/s), both held for 0.1 s, and
+    :func:`profile` as command.
+
+    Returns the weight norm per step (n,) and the largest velocity error.
+    """
+    rng = np.random.default_rng(seed)
+    plant = Plant(TRUTH, dt=dt)
+    state = plant.state
+    n = int(round(duration / dt))
+    hold = int(round(0.1 / dt))
+    w_norm, e_max = np.empty(n), 0.0
+    scale, bias = np.array([20.0, 20.0, 20.0, 5.0, 5.0]), np.array([10.0, 0.0, 0.0, 0.0, 2.0])
+    for k in range(n):
+        if k % hold == 0:
+            tau_d = bias + scale * rng.uniform(-1.0, 1.0, 5)
+            current = 0.1 * rng.uniform(0.0, 1.0, 3)
+        v_d, v_d_dot = profile(k * dt)
+        res = ctrl.step(dt, state.eta, state.nu, v_d, v_d_dot)
+        state = plant.step(res.tau, current_ned=current, tau_disturbance=tau_d)
+        w_norm[k] = res.rbf_weight_norm
+        e_max = max(e_max, float(np.abs(res.e).max()))
+    return w_norm, e_max

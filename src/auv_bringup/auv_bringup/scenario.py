@@ -17,6 +17,7 @@ from typing import Any
 
 from auv_msgs_py.config_io import ConfigError, load_yaml
 from auv_msgs_py.shared import repo_root
+from auv_velocity_ntsmc.node_config import DOFS
 
 __all__ = ['Scenario', 'Controller', 'load_scenario', 'load_controller', 'list_scenarios',
            'list_controllers', 'node_parameters', 'config_dir', 'PAPER_SCENARIOS',
@@ -260,6 +261,11 @@ def node_parameters(scenario: Scenario, controller: Controller,
         v['rbf.centres'] = vel.pop('rbf_centres')
     if 'linear_zone' in vel:
         v['ntsmc.linear_zone'] = float(vel.pop('linear_zone'))
+    if 'rbf_signal' in vel:
+        v['rbf.signal'] = str(vel.pop('rbf_signal'))
+    if 'rbf_gamma' in vel:
+        gamma = float(vel.pop('rbf_gamma'))
+        v.update({f'rbf.gamma_w.{d}': gamma for d in DOFS})
     if vel:
         raise ConfigError(f'controller {controller.name}: velocity keys {sorted(vel)} have '
                           'no velocity-controller parameter')

@@ -86,7 +86,11 @@ PARAMS = (
               read_only=True),
     ParamSpec('rbf.law', _RB.law, 'RBF weight bound: sigma | projection | both',
               read_only=True),
-    *_per_dof('rbf.gamma_w', _RB.gamma_w, 'RBF adaptation gain', ('-',) * 5),
+    ParamSpec('rbf.signal', _RB.signal, "RBF learning signal: 'rho_s' (spec 7.3, rho s) or "
+              "'error' (velocity error e; energy Lyapunov function, docs/DESIGN.md)",
+              read_only=True),
+    *_per_dof('rbf.gamma_w', _RB.gamma_w, 'RBF adaptation gain Gamma',
+              ('1/s^4 with rbf.signal rho_s, 1/s^2 with error',) * 5),
     ParamSpec('rbf.lambda_sigma', _RB.lambda_sigma, 'RBF sigma-modification leakage [1/s]',
               (0.0, 100.0)),
 )
@@ -103,7 +107,8 @@ def rbf_config(cfg: dict[str, Any]) -> RbfConfig:
     """The RBF compensator's configuration; k-means centres are fitted to samples spread
     uniformly over the operating envelope (the normalised input box, |z_i| <= 1)."""
     common = dict(n=cfg['rbf.n'], law=cfg['rbf.law'], gamma_w=_vec(cfg, 'rbf.gamma_w'),
-                  lambda_sigma=cfg['rbf.lambda_sigma'], enabled=bool(cfg['rbf.enabled']))
+                  lambda_sigma=cfg['rbf.lambda_sigma'], enabled=bool(cfg['rbf.enabled']),
+                  signal=cfg['rbf.signal'])
     if cfg['rbf.centres'] == 'diagonal':
         return RbfConfig(sigma_h=cfg['rbf.sigma_h'], **common)
     if cfg['rbf.centres'] != 'kmeans':

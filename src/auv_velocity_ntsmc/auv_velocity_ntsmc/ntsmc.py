@@ -146,7 +146,9 @@ class NtsmcController:
     nominal : VehicleModel
         The controller's own (nominal) model: ``M_hat``, ``n_hat = C nu + D nu + g``.
     rbf : RbfConfig or None
-        Compensator configuration; ``None`` or ``enabled=False``: ``Theta_hat = 0``.
+        Compensator configuration; ``None`` or ``enabled=False``: ``Theta_hat = 0``. With
+        ``signal='error'`` the weights adapt only inside the linear zone ``|e_j| < e0_j``
+        (:meth:`zone_edge`), so that signal needs ``linear_zone > 0`` (``ValueError``).
     """
 
     def __init__(self, config: NtsmcConfig, nominal: VehicleModel,
@@ -167,6 +169,9 @@ class NtsmcController:
         self._eps_max = np.array(config.eps_max)
         self._rbf = (RbfCompensator(rbf, self._m)
                      if rbf is not None and rbf.enabled else None)
+        if self._rbf is not None and rbf.signal == 'error' and config.linear_zone == 0.0:
+            raise ValueError("rbf.signal: 'error' learns inside the linear zone of the terminal "
+                             'term; it needs ntsmc.linear_zone > 0 (0 given)')
         self.reset()
 
     # -- state ---------------------------------------------------------------------------------
@@ -197,14 +202,20 @@ class NtsmcController:
         """``rho = (alpha/beta) delta^-1 .* |e|^(alpha/beta - 1) >= 0`` (7.2d), shape (5,)."""
         return self._p / self._delta * np.abs(e) ** (self._p - 1.0)
 
-    def _terminal(self, e: NDArray[np.float64], dt: float) -> NDArray[np.float64]:
-        """``sig(e)^(2 - alpha/beta)``, linear for ``|e| < e0`` when ``linear_zone > 0``."""
-        power = sig(e, 2.0 - self._p)
+    def zone_edge(self, dt: float) -> NDArray[np.float64]:
+        """Half-width ``e0`` of the linear zone for the step ``dt`` [m/s, rad/s], shape (5,);
+        zeros when ``linear_zone = 0``. ``k = e0^(1 - alpha/beta) = r / (dt c)``."""
         r = self.config.linear_zone
         if r == 0.0:
-            return power
+            return np.zeros(N_DOF)
         c = self._delta / self._p                                  # (beta/alpha) delta
-        e0 = (r / (dt * c)) ** (-1.0 / (self._p - 1.0))            # k = e0^(1-p) = r/(dt c)
+        return (r / (dt * c)) ** (-1.0 / (self._p - 1.0))
+
+    def _terminal(self, e: NDArray[np.float64], e0: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``sig(e)^(2 - alpha/beta)``, the line ``e0^(1 - alpha/beta) e`` for ``|e| < e0``."""
+        power = sig(e, 2.0 - self._p)
+        if self.config.linear_zone == 0.0:
+            return power
         return np.where(np.abs(e) < e0, e0 ** (1.0 - self._p) * e, power)
 
     # -- runtime -------------------------------------------------------------------------------
@@ -241,7 +252,8 @@ class NtsmcController:
         eps = self._eps
         e = nu - v_d                                                      # (7.2a)
         s = self.sliding_variable(e, eps)                                 # (7.2b)
-        accel = (v_d_dot - (1.0 / self._p) * self._delta * self._terminal(e, dt)
+        e0 = self.zone_edge(dt)
+        accel = (v_d_dot - (1.0 / self._p) * self._delta * self._terminal(e, e0)
                  - self._k * s - self._kappa * np.tanh(s / cfg.gamma))
         tau_c = self._m * accel + self.nominal.n(eta, nu)                 # (7.2c)
         if self._rbf is not None:
@@ -261,7 +273,7 @@ class NtsmcController:
         eps_new = np.where(freeze, eps, eps + dt * e)
         self._eps = np.minimum(np.maximum(eps_new, -self._eps_max), self._eps_max)
         if self._rbf is not None:
-            self._rbf._update(dt, h, self.rho(e), s, freeze)
+            self._rbf._update(dt, h, self._rbf.drive(e, s, self.rho(e), np.abs(e) < e0), freeze)
         return VelocityControlResult(
             tau=tau, tau_unsaturated=tau_c, e=e, s=s, eps=eps.copy(),
             disturbance_estimate=theta_hat, rbf_weight_norm=w_norm, saturated=saturated)

@@ -21,6 +21,19 @@ slow: a constant wrench is learned only as the integral ``eps`` hands the load o
 hundred seconds for 20 N in surge with the 7.4 gains), and sigma-modification leaves a bias
 toward zero (tests/test_velocity_rbf.py quantifies both).
 
+Error-driven law (``signal='error'``, an improvement over 7.3, used by the improved
+combination with the NTSMC's linear zone)::
+
+    w_hat_j_dot = -Gamma_j h(z) e_j [|e_j| < e0_j]  -  lambda_sigma w_hat_j
+
+from ``V = 1/2 e^T e + sum_j G_j(eps_j) + 1/2 sum_j w~_j^T w~_j / Gamma_j`` with
+``G_j' = g_j = K_j x + kappa_j tanh(x/gamma)``: along the NTSMC closed loop
+``V_dot = -sum_j [c_j e_j phi_j(e_j) + e_j (g_j(s_j) - g_j(eps_j)) + e_j epsilon_j]`` where
+both bracketed leading terms are >= 0 (``s - eps = delta^-1 sig(e)^(alpha/beta)`` has the
+sign of ``e``, ``g`` increases), so the same UUB argument holds without the vanishing
+``rho``. The NTSMC gates it to its linear zone ``|e_j| < e0_j``
+(tests/test_velocity_improved.py measures the effect of each piece).
+
 Centres: deterministic on the diagonal of the normalised box by default (``c_i = c_bar_i 1``,
 ``c_bar_i = -1 + 2 (i - 1)/(n - 1)``), or k-means on pilot samples with the width heuristic
 ``sigma_h = d_max / sqrt(2 n)`` (:func:`kmeans_centres`).
@@ -38,13 +51,17 @@ from scipy.cluster.vq import kmeans2
 from auv_velocity_ntsmc.common import as_dt, as_vector, config_scalar, config_vector, N_DOF
 
 __all__ = ['RbfConfig', 'RbfCompensator', 'diagonal_centres', 'kmeans_centres', 'RBF_LAWS',
-           'N_INPUT']
+           'RBF_SIGNALS', 'N_INPUT']
 
 #: Length of the network input ``z = [nu ./ v_max ; e ./ dv_max]``.
 N_INPUT = 2 * N_DOF
 
 #: Adaptive-law variants: sigma-modification, projection, or both.
 RBF_LAWS = ('sigma', 'projection', 'both')
+
+#: Learning signals ``y_j`` of the weight law ``w_j_dot = -Gamma_j h y_j``: the spec's
+#: ``rho_j s_j`` (7.3) or the velocity error ``e_j`` (energy Lyapunov function, see module doc).
+RBF_SIGNALS = ('rho_s', 'error')
 
 
 def diagonal_centres(n: int) -> NDArray[np.float64]:
@@ -140,6 +157,10 @@ class RbfConfig:
         Projection radius per column [m/s^2 or rad/s^2] (> 0).
     enabled : bool
         ``False``: the controller behaves as if there were no compensator.
+    signal : str
+        Learning signal ``y_j`` of ``w_j_dot = -Gamma_j h y_j - lambda_sigma w_j``:
+        ``'rho_s'`` (spec 7.3, default; ``Gamma`` in 1/s^4 units as above) or ``'error'``
+        (``y_j = e_j``, improvement; ``Gamma`` then in 1/s^2).
     v_max : tuple of 5 float
         Velocity normaliser [m/s, rad/s] (> 0; Table 2 bounds).
     dv_max : tuple of 5 float
@@ -155,6 +176,7 @@ class RbfConfig:
     law: str = 'sigma'
     w_max: float = 0.5
     enabled: bool = True
+    signal: str = 'rho_s'
     v_max: tuple[float, ...] = (2.0, 2.0, 2.0, 0.5, 0.5)
     dv_max: tuple[float, ...] = (0.15, 0.1, 0.1, 0.05, 0.05)
     centres: tuple[tuple[float, ...], ...] | None = None
@@ -171,6 +193,8 @@ class RbfConfig:
             raise ValueError(f'law: expected one of {RBF_LAWS}, got {self.law!r}')
         object.__setattr__(self, 'w_max', config_scalar('w_max', self.w_max))
         object.__setattr__(self, 'enabled', bool(self.enabled))
+        if self.signal not in RBF_SIGNALS:
+            raise ValueError(f'signal: expected one of {RBF_SIGNALS}, got {self.signal!r}')
         object.__setattr__(self, 'v_max', config_vector('v_max', self.v_max))
         object.__setattr__(self, 'dv_max', config_vector('dv_max', self.dv_max))
         if self.centres is not None:
@@ -224,6 +248,7 @@ class RbfCompensator:
         self._gamma = np.array(config.gamma_w)
         self._leak = config.lambda_sigma if config.law in ('sigma', 'both') else 0.0
         self._project = config.law in ('projection', 'both')
+        self._error_signal = config.signal == 'error'
         self.reset()
 
     def reset(self) -> None:
@@ -267,9 +292,24 @@ class RbfCompensator:
         """``Theta_hat = M_hat .* (W_hat^T h)``, shape (5,) [N, N m]."""
         return self._m * (h @ self._w)
 
-    def step(self, dt: float, h: NDArray[np.float64], rho: NDArray[np.float64],
-             s: NDArray[np.float64], freeze: NDArray[np.bool_] | None = None) -> None:
-        """Advance the weights by one explicit-Euler step of the adaptive law (7.3).
+    def drive(self, e: NDArray[np.float64], s: NDArray[np.float64], rho: NDArray[np.float64],
+              gate: NDArray[np.bool_]) -> NDArray[np.float64]:
+        """The learning signal ``y`` of the configured law, shape (5,).
+
+        ``rho .* s`` for ``signal='rho_s'`` (7.3); for ``signal='error'``, ``e_j`` where
+        ``gate_j`` and 0 elsewhere (the NTSMC gates it to its linear zone ``|e_j| < e0_j``,
+        where the energy argument of the module doc holds; outside, the terminal law reaches
+        the zone in finite time with the weights held). Arguments as in the NTSMC: velocity
+        error [m/s, rad/s], sliding variable [m, rad], ``rho`` [s], boolean mask.
+        """
+        if self._error_signal:
+            return np.where(gate, e, 0.0)
+        return rho * s
+
+    def step(self, dt: float, h: NDArray[np.float64], y: NDArray[np.float64],
+             freeze: NDArray[np.bool_] | None = None) -> None:
+        """Advance the weights by one explicit-Euler step of ``w_j_dot = -Gamma_j h y_j
+        - lambda_sigma w_j`` (7.3; projection as configured).
 
         Parameters
         ----------
@@ -277,10 +317,8 @@ class RbfCompensator:
             Step [s], > 0.
         h : ndarray, shape (n,)
             Hidden-layer output at this step.
-        rho : ndarray, shape (5,)
-            ``rho_j(e_j) >= 0`` of the NTSMC (7.2d) [s].
-        s : ndarray, shape (5,)
-            Sliding variable [m, rad].
+        y : ndarray, shape (5,)
+            Learning signal (:meth:`drive`): ``rho_j s_j`` [m s] or ``e_j`` [m/s, rad/s].
         freeze : ndarray of bool, shape (5,), optional
             Columns left unchanged this step (anti-windup, 7.5).
         """
@@ -293,14 +331,14 @@ class RbfCompensator:
         if h.shape != (self.config.n,) or not np.isfinite(h).all():
             raise ValueError(f'h: expected finite entries of shape ({self.config.n},), got '
                              f'shape {h.shape}')
-        self._update(as_dt(dt), h, as_vector('rho', rho), as_vector('s', s), freeze_mask)
+        self._update(as_dt(dt), h, as_vector('y', y), freeze_mask)
 
-    def _update(self, dt: float, h: NDArray[np.float64], rho: NDArray[np.float64],
-                s: NDArray[np.float64], freeze: NDArray[np.bool_] | None) -> None:
+    def _update(self, dt: float, h: NDArray[np.float64], drive: NDArray[np.float64],
+                freeze: NDArray[np.bool_] | None) -> None:
         """:meth:`step` without input validation (the controller's inputs are checked)."""
         w = self._w
-        # y_j = -Gamma_j h rho_j s_j, all columns at once: (n, 5).
-        y = h[:, None] * (-self._gamma * rho * s)
+        # -Gamma_j h y_j, all columns at once: (n, 5).
+        y = h[:, None] * (-self._gamma * drive)
         if self._project:
             norm2 = np.sum(w * w, axis=0)
             wy = np.sum(w * y, axis=0)

@@ -9,15 +9,16 @@ mpc_pso_smc:                # paper baseline: MPC by standard PSO + linear SMC
   guidance: {method: mpc, profile: pso}
   velocity: {law: smc}
 mpc_apso_ntsmc:             # the paper's method: MPC by APSO + NTSMC with RBF compensator
-  guidance: {method: mpc, profile: paper}
-  velocity: {law: ntsmc, rbf: true}
-mpc_qp_ntsmc:               # exact QP guidance (global optimum of the frozen-J MPC)
-  guidance: {method: mpc, profile: qp}
-  velocity: {law: ntsmc, rbf: true}
+  guidance: {method: mpc, profile: paper}   # spec 7.2-7.4: pure power law, rho-s RBF law
+  velocity: {law: ntsmc, rbf: true, linear_zone: 0.0, rbf_signal: rho_s, rbf_gamma: 5.0}
+mpc_qp_ntsmc:               # exact QP guidance (global optimum of the frozen-J MPC), with
+  guidance: {method: mpc, profile: qp}      # the paper's velocity loop as above
+  velocity: {law: ntsmc, rbf: true, linear_zone: 0.0, rbf_signal: rho_s, rbf_gamma: 5.0}
 mpc_apso_ntsmc_improved:    # warm start, velocity clamp, nonlinear (rollout) prediction;
   guidance: {method: mpc, profile: improved, prediction: rollout}   # NTSMC without the
   velocity: {law: ntsmc, rbf: true, linear_zone: 0.5,               # sampled-data chatter,
              rbf_signal: error, rbf_gamma: 20.0}                    # error-driven RBF law
 mpc_apso_ntsmc_paper_literal:   # the paper's method with Table 2's +-20 N m moment bounds;
   guidance: {method: mpc, profile: paper}   # feasible only with a vehicle without Munk
-  velocity: {law: ntsmc, rbf: true, limits: paper_literal}   # moments (case*_paper_literal)
+  velocity: {law: ntsmc, rbf: true, limits: paper_literal,   # moments (case*_paper_literal)
+             linear_zone: 0.0, rbf_signal: rho_s, rbf_gamma: 5.0}

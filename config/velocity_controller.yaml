@@ -30,7 +30,7 @@ velocity_controller:
     ntsmc.kappa.surge: 0.05  # NTSMC robust gain kappa (surge) [m/s^2] range 0..10000
     ntsmc.kappa.sway: 0.05  # NTSMC robust gain kappa (sway) [m/s^2] range 0..10000
     ntsmc.kappa.yaw: 0.02  # NTSMC robust gain kappa (yaw) [rad/s^2] range 0..10000
-    ntsmc.linear_zone: 0.0  # discrete gain of the linear zone of sig(e)^(2-alpha/beta) near e = 0 (0 = the paper's pure power law; 0.5 removes the sampled-data chatter) [-] range 0..1.99
+    ntsmc.linear_zone: 0.5  # discrete gain of the linear zone of sig(e)^(2-alpha/beta) near e = 0 (0 = the paper's pure power law; 0.5 removes the sampled-data chatter) [-] range 0..1.99
     pd.kd.heave: 30.0  # velocity PD derivative gain (heave) [N s^2/m] range 0..10000
     pd.kd.pitch: 5.0  # velocity PD derivative gain (pitch) [N m s^2/rad] range 0..10000
     pd.kd.surge: 20.0  # velocity PD derivative gain (surge) [N s^2/m] range 0..10000
@@ -44,17 +44,17 @@ velocity_controller:
     prefilter_tf: 0.25  # time constant of the command prefilter, 0 = off [s] range 0..10 (read-only)
     rbf.centres: 'diagonal'  # RBF centres: 'diagonal' (15 points on the diagonal of the normalised box, spec 7.3) or 'kmeans' (k-means over the operating envelope, as the paper) (read-only)
     rbf.enabled: true  # RBF-NN compensator on (NTSMC only) (read-only)
-    rbf.gamma_w.heave: 5.0  # RBF adaptation gain Gamma (heave) [1/s^4 with rbf.signal rho_s, 1/s^2 with error] range 0..10000
-    rbf.gamma_w.pitch: 5.0  # RBF adaptation gain Gamma (pitch) [1/s^4 with rbf.signal rho_s, 1/s^2 with error] range 0..10000
-    rbf.gamma_w.surge: 5.0  # RBF adaptation gain Gamma (surge) [1/s^4 with rbf.signal rho_s, 1/s^2 with error] range 0..10000
-    rbf.gamma_w.sway: 5.0  # RBF adaptation gain Gamma (sway) [1/s^4 with rbf.signal rho_s, 1/s^2 with error] range 0..10000
-    rbf.gamma_w.yaw: 5.0  # RBF adaptation gain Gamma (yaw) [1/s^4 with rbf.signal rho_s, 1/s^2 with error] range 0..10000
+    rbf.gamma_w.heave: 20.0  # RBF adaptation gain Gamma (heave) [1/s^4 with rbf.signal rho_s, 1/s^2 with error] range 0..10000
+    rbf.gamma_w.pitch: 20.0  # RBF adaptation gain Gamma (pitch) [1/s^4 with rbf.signal rho_s, 1/s^2 with error] range 0..10000
+    rbf.gamma_w.surge: 20.0  # RBF adaptation gain Gamma (surge) [1/s^4 with rbf.signal rho_s, 1/s^2 with error] range 0..10000
+    rbf.gamma_w.sway: 20.0  # RBF adaptation gain Gamma (sway) [1/s^4 with rbf.signal rho_s, 1/s^2 with error] range 0..10000
+    rbf.gamma_w.yaw: 20.0  # RBF adaptation gain Gamma (yaw) [1/s^4 with rbf.signal rho_s, 1/s^2 with error] range 0..10000
     rbf.lambda_sigma: 0.01  # RBF sigma-modification leakage [1/s] range 0..100
     rbf.law: 'sigma'  # RBF weight bound: sigma | projection | both (read-only)
     rbf.n: 15  # RBF hidden neurons [-] range 1..200 (read-only)
     rbf.seed: 0  # seed of the k-means envelope samples [-] range 0..2.14748e+09 (read-only)
     rbf.sigma_h: 1.5  # RBF Gaussian width (normalised input) [-]; ignored with k-means centres (width from the centres) range 0.001..100 (read-only)
-    rbf.signal: 'rho_s'  # RBF learning signal: 'rho_s' (spec 7.3, rho s) or 'error' (velocity error e; energy Lyapunov function, docs/DESIGN.md) (read-only)
+    rbf.signal: 'error'  # RBF learning signal: 'rho_s' (spec 7.3, rho s) or 'error' (velocity error e; energy Lyapunov function, docs/DESIGN.md) (read-only)
     smc.k.heave: 1.0  # SMC linear reaching gain K (heave) [1/s] range 0..10000
     smc.k.pitch: 1.0  # SMC linear reaching gain K (pitch) [1/s] range 0..10000
     smc.k.surge: 1.0  # SMC linear reaching gain K (surge) [1/s] range 0..10000

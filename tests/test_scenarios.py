@@ -38,6 +38,32 @@ def test_controllers_include_paper_and_added_ones():
                                'allocator'}
 
 
+def test_velocity_loops_of_the_combinations():
+    """The paper's NTSMC combinations run the spec design (pure power law, rho-s RBF law,
+    Gamma 5) although the node's defaults are the improved loop, which the improved
+    combination and a bare node get."""
+    from auv_velocity_ntsmc.node_config import PARAMS, settings_from_params
+    from auv_velocity_ntsmc.ntsmc import NtsmcConfig
+    from auv_velocity_ntsmc.rbf import RbfConfig
+
+    defaults = {p.name: p.default for p in PARAMS}
+    vehicle = str(ROOT / 'config' / 'vehicle.yaml')
+    bare = settings_from_params(defaults, vehicle)
+    assert (bare.ntsmc.linear_zone, bare.rbf.signal, bare.rbf.gamma_w) == (0.5, 'error',
+                                                                          (20.0,) * 5)
+    for name, lz, signal, gamma in [('mpc_apso_ntsmc', 0.0, 'rho_s', 5.0),
+                                    ('mpc_qp_ntsmc', 0.0, 'rho_s', 5.0),
+                                    ('mpc_apso_ntsmc_paper_literal', 0.0, 'rho_s', 5.0),
+                                    ('mpc_apso_ntsmc_improved', 0.5, 'error', 20.0)]:
+        v = node_parameters(load_scenario('case1_none'), load_controller(name))[
+            'velocity_controller']
+        s = settings_from_params({**defaults, **v}, vehicle)
+        assert (s.ntsmc.linear_zone, s.rbf.signal, s.rbf.gamma_w) == (lz, signal,
+                                                                      (gamma,) * 5), name
+    spec = (NtsmcConfig().linear_zone, RbfConfig().signal, RbfConfig().gamma_w)
+    assert spec == (0.0, 'rho_s', (5.0,) * 5)                     # library = spec 7.4
+
+
 @pytest.mark.parametrize('text, pattern', [
     ('name: x\ntrajectory: {kind: case1}\ndisturbance: {kind: none}\nspeed: 3\n',
      r"unknown key\(s\) \['speed'\]"),

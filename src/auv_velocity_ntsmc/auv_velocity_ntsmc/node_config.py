@@ -21,7 +21,8 @@ from .pd_inner import PdConfig
 from .rbf import RbfConfig
 from .smc import SmcConfig
 
-__all__ = ['PARAMS', 'DOFS', 'TUNABLE', 'settings_from_params', 'rbf_config']
+__all__ = ['PARAMS', 'DOFS', 'TUNABLE', 'settings_from_params', 'rbf_config',
+           'IMPROVED_NTSMC', 'IMPROVED_RBF']
 
 DOFS = ('surge', 'sway', 'heave', 'pitch', 'yaw')
 _UNITS = {'force': ('N', 'N', 'N', 'N m', 'N m'), 'acc': ('m/s^2',) * 3 + ('rad/s^2',) * 2}
@@ -32,7 +33,14 @@ def _per_dof(prefix: str, defaults, what: str, units, rng=(0.0, 1e4), read_only=
                  for d, v, u in zip(DOFS, defaults, units, strict=True))
 
 
-_NT, _SM, _PD, _RB, _LIM = NtsmcConfig(), SmcConfig(), PdConfig(), RbfConfig(), TauLimits()
+_SM, _PD, _LIM = SmcConfig(), PdConfig(), TauLimits()
+#: Node defaults of the NTSMC and its compensator: the improved velocity loop (linear zone,
+#: error-driven RBF law, docs/DESIGN.md), which does not drive the thrusters at the Nyquist
+#: rate. The library defaults (and config/controllers.yaml for the paper's combinations)
+#: keep the spec 7.4 design.
+IMPROVED_NTSMC = NtsmcConfig(linear_zone=0.5)
+IMPROVED_RBF = RbfConfig(signal='error', gamma_w=(20.0,) * 5)
+_NT, _RB = IMPROVED_NTSMC, IMPROVED_RBF
 
 PARAMS = (
     ParamSpec('law', 'ntsmc', 'velocity law: ntsmc (paper) | smc | pd', read_only=True),

@@ -273,7 +273,7 @@ class NtsmcController:
         eps_new = np.where(freeze, eps, eps + dt * e)
         self._eps = np.minimum(np.maximum(eps_new, -self._eps_max), self._eps_max)
         if self._rbf is not None:
-            self._rbf._update(dt, h, self._rbf.drive(e, s, self.rho(e), np.abs(e) < e0), freeze)
+            self._rbf._update(dt, h, self._rbf._rate(e, s, self.rho(e), np.abs(e) < e0), freeze)
         return VelocityControlResult(
             tau=tau, tau_unsaturated=tau_c, e=e, s=s, eps=eps.copy(),
             disturbance_estimate=theta_hat, rbf_weight_norm=w_norm, saturated=saturated)

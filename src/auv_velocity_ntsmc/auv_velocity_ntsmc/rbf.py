@@ -306,6 +306,15 @@ class RbfCompensator:
             return np.where(gate, e, 0.0)
         return rho * s
 
+    def _rate(self, e: NDArray[np.float64], s: NDArray[np.float64], rho: NDArray[np.float64],
+              gate: NDArray[np.bool_]) -> NDArray[np.float64]:
+        """``Gamma .* drive(...)``, evaluated as ``(Gamma rho) s`` for ``rho_s`` so that the
+        spec law rounds exactly as before the error signal existed (the paper's rows of
+        docs/RESULTS.md stay bit-identical)."""
+        if self._error_signal:
+            return self._gamma * self.drive(e, s, rho, gate)
+        return self._gamma * rho * s
+
     def step(self, dt: float, h: NDArray[np.float64], y: NDArray[np.float64],
              freeze: NDArray[np.bool_] | None = None) -> None:
         """Advance the weights by one explicit-Euler step of ``w_j_dot = -Gamma_j h y_j
@@ -331,14 +340,14 @@ class RbfCompensator:
         if h.shape != (self.config.n,) or not np.isfinite(h).all():
             raise ValueError(f'h: expected finite entries of shape ({self.config.n},), got '
                              f'shape {h.shape}')
-        self._update(as_dt(dt), h, as_vector('y', y), freeze_mask)
+        self._update(as_dt(dt), h, self._gamma * as_vector('y', y), freeze_mask)
 
-    def _update(self, dt: float, h: NDArray[np.float64], drive: NDArray[np.float64],
+    def _update(self, dt: float, h: NDArray[np.float64], rate: NDArray[np.float64],
                 freeze: NDArray[np.bool_] | None) -> None:
-        """:meth:`step` without input validation (the controller's inputs are checked)."""
+        """:meth:`step` without input validation, ``rate = Gamma .* y`` (:meth:`_rate`)."""
         w = self._w
         # -Gamma_j h y_j, all columns at once: (n, 5).
-        y = h[:, None] * (-self._gamma * drive)
+        y = h[:, None] * -rate
         if self._project:
             norm2 = np.sum(w * w, axis=0)
             wy = np.sum(w * y, axis=0)

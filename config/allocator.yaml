@@ -6,4 +6,4 @@ allocator:
     enabled: [true, true, true, true, true]  # thrusters in service, in setpoint order; a disabled thruster is held at 0 N and the status reports degraded authority (read-only)
     saturation: 'priority'  # clip | scale (direction-preserving) | priority (moments first, MODEL_SPEC 4.4) (read-only)
     vehicle_file: ''  # vehicle YAML with the thruster geometry (empty: share/auv_thrust_alloc/config/vehicle.yaml) (read-only)
-    wrench_timeout: 0.5  # a wrench older than this gives zero thrust [s, ROS time] range 0.001..60
+    wrench_timeout: 0.5  # a wrench whose stamp is older than this counts as missing: zero thrust [s, ROS time] range 0.001..60

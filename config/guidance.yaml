@@ -5,7 +5,7 @@ guidance:
     Ts: 1.0  # MPC sampling time [s] (paper "Ts 100": 1 s, spec 5.8) range 0.01..10 (read-only)
     compute_gap: false  # also solve the exact QP each step and report the gap (read-only)
     method: 'mpc'  # 'mpc' (MPC guidance) or 'pd' (PD-PD outer loop) (read-only)
-    odom_timeout: 0.5  # no valid odometry for this long: zero command [s] range 0.001..60
+    odom_timeout: 0.5  # odometry whose stamp is older than this counts as missing: zero command [s, ROS time] range 0.001..60
     pd.kd.psi: 0.2  # PD outer loop: derivative gain on psi [-] range 0..100 (read-only)
     pd.kd.theta: 0.2  # PD outer loop: derivative gain on theta [-] range 0..100 (read-only)
     pd.kd.x: 0.2  # PD outer loop: derivative gain on x [-] range 0..100 (read-only)

@@ -6,7 +6,7 @@ plant:
     duration: 100.0  # simulated time after which the run ends, 0 = never [s] range 0..1e+07 (read-only)
     initial_pose: [0.0, 10.0, 0.0, 0.0, 0.0]  # eta(0) = [x, y, z, theta, psi] in odom_ned [m, m, m, rad, rad] (read-only)
     initial_velocity: [0.0, 0.0, 0.0, 0.0, 0.0]  # nu(0) over ground = [u, v, w, q, r] [m/s, rad/s] (read-only)
-    input_timeout: 0.1  # realtime: setpoints older than this give zero thrust [s] range 0.001..10
+    input_timeout: 0.1  # realtime: a setpoint whose stamp is older than this counts as missing: zero thrust [s, ROS time] range 0.001..10
     lockstep.expect_disturbance: true  # lockstep: also wait for the disturbance stamped t_n before stepping (read-only)
     lockstep.resend_period: 1.0  # lockstep: wall time without an answer before the odometry is re-sent [s] range 0.01..60
     lockstep.wait_for_recorder: false  # lockstep: start only once /auv/recorder/ready is true (nothing goes unrecorded) (read-only)

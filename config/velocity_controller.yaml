@@ -3,7 +3,7 @@
 velocity_controller:
   ros__parameters:
     dt: 0.01  # step assumed for the first sample [s] range 0.0001..1 (read-only)
-    input_timeout: 0.5  # no fresh command/odometry for this long: zero wrench [s, ROS time] range 0.001..60
+    input_timeout: 0.5  # a command/odometry pair whose stamp is older than this counts as missing: zero wrench [s, ROS time] range 0.001..60
     law: 'ntsmc'  # velocity law: ntsmc (paper) | smc | pd (read-only)
     model_error.added_mass_scale: 1.0  # nominal added mass = true added mass x this [-] range 0.1..10 (read-only)
     model_error.damping_scale: 1.0  # nominal damping = true damping x this [-] range 0.1..10 (read-only)

@@ -42,14 +42,16 @@ def write_params(path: pathlib.Path, node: str, params: dict) -> pathlib.Path:
 
 def start_node(package: str, name: str, node: str, params: dict, tmp: pathlib.Path,
                log: pathlib.Path | None = None, domain_id: int = DOMAIN_ID,
-               extra_args: tuple[str, ...] = ()) -> subprocess.Popen:
-    """Start ``ros2 run <package> <name>`` equivalently, with a parameter file."""
+               extra_args: tuple[str, ...] = (), env: dict[str, str] | None = None
+               ) -> subprocess.Popen:
+    """Start ``ros2 run <package> <name>`` equivalently, with a parameter file (and ``env``
+    added to the environment)."""
     pfile = write_params(tmp / f'{node}_params.yaml', node, params)
     cmd = f'source "{ROOT}/env.sh" && exec "{executable(package, name)}" --ros-args ' \
           f'--params-file "{pfile}" {" ".join(extra_args)}'
     out = open(log or tmp / f'{node}.log', 'w')  # noqa: SIM115 (closed by the process end)
-    return subprocess.Popen(['bash', '-c', cmd], env=ros_env(domain_id), stdout=out,
-                            stderr=subprocess.STDOUT, start_new_session=True)
+    return subprocess.Popen(['bash', '-c', cmd], env={**ros_env(domain_id), **(env or {})},
+                            stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
 
 
 def stop(proc: subprocess.Popen, timeout: float = 10.0) -> int:

@@ -2,8 +2,9 @@
 
 Faults: the guidance node killed and restarted mid-run, a 1 kHz flood of malformed wrenches,
 odometry stopping (plant killed), a thruster stuck at zero, corrupt parameter files. The
-graph keeps running where it should and the thrust reaches the safe output (zero) within a
-bounded time; every number measured here is printed in the summary line.
+graph keeps running where it should and the thrust reaches the safe output (zero) within two
+control periods of the fault (issue 6); every number measured here is printed in the
+summary line, with the stale periods the nodes reported while no fault was injected.
 """
 
 import dataclasses
@@ -15,18 +16,28 @@ import numpy as np
 import pytest
 
 from auv_bringup.bag_io import read_bag
-from auv_bringup.launcher import graph_parameters, NODES, REALTIME_TIMEOUT
+from auv_bringup.launcher import graph_parameters, NODES, scheduling_env
 from auv_bringup.scenario import load_controller, load_scenario, node_parameters
 
 pytestmark = pytest.mark.graph
 
-#: Longest accepted time from a fault to zero thrust [s]: the timeouts of the two stages
-#: (velocity controller, allocator), their watchdog periods and scheduling slack.
-SAFE_WITHIN = 4 * REALTIME_TIMEOUT + 0.3
+#: Issue 6: the safe output within this many control periods of a fault.
+SAFE_WITHIN_PERIODS = 2
+#: Running time without faults before the first one [s], over which stale periods are counted.
+NORMAL_S = 5.0
+STATUS = {'guidance': '/auv/guidance/status',
+          'velocity_controller': '/auv/velocity_controller/status',
+          'allocator': '/auv/thrusters/status'}
 
 
 class Probe:
-    """Test-side node: records setpoints and statuses with their wall arrival time."""
+    """Test-side node: records setpoints and stale flags with their times.
+
+    Times are system-clock ns: ``published`` when the allocator wrote the sample (its DDS
+    source timestamp: when the graph's output took that value), ``received`` when it reached
+    this process (DDS reception time, so it does not depend on when the test gets round to
+    spinning; it includes the hop to this normal-priority process).
+    """
 
     def __init__(self, ctx):
         from rclpy.executors import SingleThreadedExecutor
@@ -37,11 +48,20 @@ class Probe:
 
         self.cv = cv
         self.node = Node('fault_probe', context=ctx)
-        self.setpoints = []
+        self.setpoints = []                  # (received, published, thrust)
+        self.stale = {name: [] for name in STATUS}   # (received, stale flag)
         self.node.create_subscription(
             cv.JointState, '/auv/thrusters/setpoint',
-            lambda m: self.setpoints.append((time.monotonic(), cv.thrust_from_msg(m)[1])),
+            lambda m, info: self.setpoints.append((info['received_timestamp'],
+                                                   info['source_timestamp'],
+                                                   cv.thrust_from_msg(m)[1])),
             qos_for('/auv/thrusters/setpoint'))
+        for name, topic in STATUS.items():
+            self.node.create_subscription(
+                cv.Float64MultiArray, topic,
+                lambda m, info, name=name: self.stale[name].append(
+                    (info['received_timestamp'], cv.status_from_msg(m)['stale'][0] == 1.0)),
+                qos_for(topic))
         self.pub_wrench = self.node.create_publisher(cv.WrenchStamped, '/auv/wrench_cmd',
                                                      qos_for('/auv/wrench_cmd'))
         self.ex = SingleThreadedExecutor(context=ctx)
@@ -60,28 +80,54 @@ class Probe:
             self.ex.spin_once(timeout_sec=0.01)
         return predicate()
 
-    def thrusting_since(self, t0):
-        return any(t > t0 and np.any(np.abs(a) > 1e-9) for t, a in self.setpoints)
+    def thrusting_since(self, t0_ns):
+        return any(t > t0_ns and np.any(np.abs(a) > 1e-9) for t, _, a in self.setpoints)
 
-    def zero_after(self, t0):
-        """Time from t0 to the first all-zero setpoint after which no thrust follows."""
-        later = [(t, a) for t, a in self.setpoints if t > t0]
-        for i, (t, a) in enumerate(later):
-            if not np.any(a) and all(not np.any(b) for _, b in later[i:]):
-                return t - t0
-        return None
+    def zero_after(self, t0_ns, column=0):
+        """Seconds from ``t0_ns`` to the onset of the all-zero setpoints that last to the end
+        (0 if the output was zero already), by publication (column 1) or reception (0) time;
+        None if thrust is still commanded at the end."""
+        rows = sorted((s[column], not np.any(s[2])) for s in self.setpoints)
+        if not rows or not rows[-1][1]:
+            return None
+        onset = len(rows)
+        while onset > 0 and rows[onset - 1][1]:
+            onset -= 1
+        return max(0.0, (rows[onset][0] - t0_ns) * 1e-9)
+
+    def stale_onsets(self, t0_ns, t1_ns):
+        """Per node: how many times its status turned to stale between the two times."""
+        out = {}
+        for name, flags in self.stale.items():
+            was = [f for t, f in flags if t < t0_ns][-1:] or [False]
+            count, prev = 0, was[0]
+            for t, f in flags:
+                if t0_ns <= t < t1_ns:
+                    count += f and not prev
+                    prev = f
+            out[name] = count
+        return out
 
     def close(self):
         self.ex.shutdown()
         self.node.destroy_node()
 
 
-def start_graph(tmp_path, params):
+def start_graph(tmp_path, params, mode):
     procs = {}
     for name, package, exe in NODES:
         if name in params:
-            procs[name] = start_node(package, exe, name, params[name], tmp_path)
+            procs[name] = start_node(package, exe, name, params[name], tmp_path,
+                                     env=scheduling_env(name, mode))
     return procs
+
+
+def kill(proc):
+    """SIGKILL; returns the system time [ns] just before it."""
+    t = time.time_ns()
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(10)
+    return t
 
 
 def test_faults_on_the_realtime_graph(tmp_path, report):
@@ -90,31 +136,38 @@ def test_faults_on_the_realtime_graph(tmp_path, report):
     params = graph_parameters(node_parameters(scenario, load_controller('mpc_qp_ntsmc'),
                                               'realtime'), bag, None, 'realtime')
     params['recorder']['wait_for'] = ['/auv/odometry']
-    procs = start_graph(tmp_path, params)
-    summary = {}
+    period = params['plant']['dt']                  # the control period: one odometry sample
+    safe_within = SAFE_WITHIN_PERIODS * period
+    procs = start_graph(tmp_path, params, 'realtime')
+    summary = {'safe_within_s': safe_within}
     try:
         with ros_context() as ctx:
             probe = Probe(ctx)
-            assert probe.wait_for(lambda: probe.thrusting_since(0.0), 30.0), 'no thrust'
+            assert probe.wait_for(lambda: probe.thrusting_since(0), 30.0), 'no thrust'
+            t_running = time.time_ns()
+            probe.spin(NORMAL_S)                        # no fault: stale periods are spurious
             # 1. guidance killed: zero thrust, then restart and resume
-            t_kill = time.monotonic()
-            procs['guidance'].send_signal(signal.SIGKILL)
-            procs['guidance'].wait(10)
+            t_kill = kill(procs['guidance'])
             probe.spin(1.0)
-            summary['guidance_killed_to_zero_s'] = probe.zero_after(t_kill)
+            spurious = probe.stale_onsets(t_running, t_kill)
+            summary['guidance_killed_to_zero_s'] = probe.zero_after(t_kill, 1)
+            summary['guidance_killed_to_zero_at_probe_s'] = probe.zero_after(t_kill)
             assert summary['guidance_killed_to_zero_s'] is not None
-            assert summary['guidance_killed_to_zero_s'] <= SAFE_WITHIN
-            t_restart = time.monotonic()
+            assert summary['guidance_killed_to_zero_s'] <= safe_within
+            t_restart = time.time_ns()
             procs['guidance'] = start_node('auv_guidance_mpc', 'guidance', 'guidance',
                                            params['guidance'], tmp_path,
-                                           log=tmp_path / 'guidance2.log')
+                                           log=tmp_path / 'guidance2.log',
+                                           env=scheduling_env('guidance', 'realtime'))
             assert probe.wait_for(lambda: probe.thrusting_since(t_restart), 30.0)
-            summary['guidance_restart_to_thrust_s'] = next(
-                t for t, a in probe.setpoints if t > t_restart and np.any(a)) - t_restart
+            summary['guidance_restart_to_thrust_s'] = (next(
+                t for t, _, a in probe.setpoints if t > t_restart and np.any(a))
+                - t_restart) * 1e-9
             # 2. a 1 kHz flood of malformed wrenches for 1 s: rejected, the graph runs on
             bad = probe.cv.wrench_to_msg(0, np.zeros(5))
             bad.wrench.force.x = float('nan')
             t_flood = time.monotonic()
+            t_flood_ns = time.time_ns()
             sent = 0
             while time.monotonic() - t_flood < 1.0:
                 probe.pub_wrench.publish(bad)
@@ -124,15 +177,19 @@ def test_faults_on_the_realtime_graph(tmp_path, report):
             probe.spin(0.5)
             summary['flood_messages'] = sent
             assert all(p.poll() is None for p in procs.values()), 'a node died in the flood'
-            assert probe.thrusting_since(t_flood + 1.2)
+            assert probe.thrusting_since(t_flood_ns + 1_200_000_000)
             # 3. odometry stops (plant killed): zero thrust
-            t_stop = time.monotonic()
-            procs['plant'].send_signal(signal.SIGKILL)
-            procs['plant'].wait(10)
+            t_stop = kill(procs['plant'])
             probe.spin(1.0)
-            summary['odometry_lost_to_zero_s'] = probe.zero_after(t_stop)
+            summary['odometry_lost_to_zero_s'] = probe.zero_after(t_stop, 1)
+            summary['odometry_lost_to_zero_at_probe_s'] = probe.zero_after(t_stop)
             assert summary['odometry_lost_to_zero_s'] is not None
-            assert summary['odometry_lost_to_zero_s'] <= SAFE_WITHIN
+            assert summary['odometry_lost_to_zero_s'] <= safe_within
+            summary['normal_running_s'] = (t_kill - t_running) * 1e-9
+            for name, count in spurious.items():
+                summary[f'spurious_stale_{name}'] = count
+            flood = probe.stale_onsets(t_flood_ns, t_stop)
+            summary['stale_in_flood_window'] = sum(flood.values())
             setpoints = list(probe.setpoints)
             probe.close()
         alive = [n for n, p in procs.items() if n != 'plant' and p.poll() is not None]
@@ -173,8 +230,9 @@ def test_thruster_stuck_at_zero_is_reported(tmp_path):
             ex = SingleThreadedExecutor(context=ctx)
             ex.add_node(node)
             end = time.monotonic() + 20
-            while not got and time.monotonic() < end:
-                pub.publish(cv.wrench_to_msg(1, [0.0, 40.0, 0.0, 0.0, 10.0]))
+            while not got and time.monotonic() < end:               # stamped now (ROS time)
+                pub.publish(cv.wrench_to_msg(node.get_clock().now().nanoseconds,
+                                             [0.0, 40.0, 0.0, 0.0, 10.0]))
                 ex.spin_once(timeout_sec=0.05)
             ex.shutdown()
             node.destroy_node()

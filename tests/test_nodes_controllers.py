@@ -56,7 +56,7 @@ class Driver:
 
 
 def test_guidance_node_matches_the_core_and_goes_safe_on_bad_odometry(tmp_path):
-    params = {'profile': 'qp', 'odom_timeout': 0.3}
+    params = {'profile': 'qp', 'odom_timeout': 1.0}   # the sample is judged by its stamp
     proc = start_node('auv_guidance_mpc', 'guidance', 'guidance', params, tmp_path)
     cfg = {**{s.name: s.default for s in GUIDANCE_PARAMS}, **params}
     core = GuidanceCore(settings_from_params(cfg))
@@ -65,12 +65,13 @@ def test_guidance_node_matches_the_core_and_goes_safe_on_bad_odometry(tmp_path):
         with ros_context() as ctx:
             d = Driver(ctx, ['/auv/odometry'], ['/auv/cmd_vel', '/auv/guidance/status'])
             assert d.connected()
-            d.pubs['/auv/odometry'].publish(d.cv.odometry_to_msg(0, eta, nu))
+            t0 = d.node.get_clock().now().nanoseconds  # stamps are ROS time: a fresh sample
+            d.pubs['/auv/odometry'].publish(d.cv.odometry_to_msg(t0, eta, nu))
             assert d.wait(lambda: len(d.got['/auv/cmd_vel']) == 1)
             ns, v_cmd = d.cv.twist_from_msg(d.got['/auv/cmd_vel'][0])
-            assert ns == 0
-            assert_allclose(v_cmd, core.update(0, eta, nu).v_cmd, atol=1e-12)
-            bad = d.cv.odometry_to_msg(10_000_000, eta, nu)
+            assert ns == t0
+            assert_allclose(v_cmd, core.update(t0, eta, nu).v_cmd, atol=1e-12)
+            bad = d.cv.odometry_to_msg(t0 + 10_000_000, eta, nu)
             bad.pose.pose.position.x = float('nan')
             for _ in range(40):                       # 0.4 s of NaN odometry only
                 d.pubs['/auv/odometry'].publish(bad)
@@ -88,25 +89,28 @@ def test_guidance_node_matches_the_core_and_goes_safe_on_bad_odometry(tmp_path):
 
 
 def test_velocity_node_pairs_by_stamp_rejects_nan_and_goes_safe(tmp_path):
+    # Pairs are judged by their stamps; the queued ones wait for the first (cold) computation,
+    # slow on a loaded machine, so the timeout leaves room for it.
     proc = start_node('auv_velocity_ntsmc', 'velocity_controller', 'velocity_controller',
-                      {'input_timeout': 0.3}, tmp_path)
+                      {'input_timeout': 1.0}, tmp_path)
     eta, nu = np.zeros(5), np.zeros(5)
     try:
         with ros_context() as ctx:
             d = Driver(ctx, ['/auv/odometry', '/auv/cmd_vel'],
                        ['/auv/wrench_cmd', '/auv/velocity_controller/status'])
             assert d.connected()
+            t0 = d.node.get_clock().now().nanoseconds  # stamps are ROS time: fresh samples
             for k in range(5):
-                ns = k * 10_000_000
+                ns = t0 + k * 10_000_000
                 d.pubs['/auv/cmd_vel'].publish(d.cv.twist_to_msg(ns, [0.5, 0, 0, 0, 0]))
                 d.pubs['/auv/odometry'].publish(d.cv.odometry_to_msg(ns, eta, nu))
             assert d.wait(lambda: len(d.got['/auv/wrench_cmd']) == 5)
             stamps = [d.cv.wrench_from_msg(m)[0] for m in d.got['/auv/wrench_cmd']]
-            assert stamps == [k * 10_000_000 for k in range(5)]
+            assert stamps == [t0 + k * 10_000_000 for k in range(5)]
             assert d.cv.wrench_from_msg(d.got['/auv/wrench_cmd'][0])[1][0] > 0.0
-            bad = d.cv.twist_to_msg(50_000_000, [float('nan'), 0, 0, 0, 0])
+            bad = d.cv.twist_to_msg(t0 + 50_000_000, [float('nan'), 0, 0, 0, 0])
             d.pubs['/auv/cmd_vel'].publish(bad)
-            d.pubs['/auv/odometry'].publish(d.cv.odometry_to_msg(50_000_000, eta, nu))
+            d.pubs['/auv/odometry'].publish(d.cv.odometry_to_msg(t0 + 50_000_000, eta, nu))
             assert d.wait(lambda: any(d.cv.status_from_msg(m)['stale'][0] == 1.0
                                       for m in d.got['/auv/velocity_controller/status']),
                           5.0)

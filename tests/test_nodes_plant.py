@@ -181,22 +181,24 @@ def test_allocator_node_allocates_and_holds_zero_until_armed(tmp_path):
             assert spin_until(node, ex, lambda: pub.get_subscription_count() > 0
                               and sub.get_publisher_count() > 0, 20.0)   # both directions
             assert spin_until(node, ex, lambda: client.service_is_ready(), 20.0)
-            pub.publish(cv.wrench_to_msg(1, tau))
-            bad = cv.wrench_to_msg(2, tau)
+            t0 = node.get_clock().now().nanoseconds     # stamps are ROS time: fresh wrenches
+            pub.publish(cv.wrench_to_msg(t0 + 1, tau))
+            bad = cv.wrench_to_msg(t0 + 2, tau)
             bad.wrench.force.x = float('inf')
             pub.publish(bad)
             assert spin_until(node, ex, lambda: len(got) >= 1, 10.0)
             future = client.call_async(SetBool.Request(data=True))
             assert spin_until(node, ex, future.done, 10.0) and future.result().success
-            pub.publish(cv.wrench_to_msg(3, tau))
-            assert spin_until(node, ex, lambda: any(ns == 3 for ns, _ in got), 10.0)
+            t3 = node.get_clock().now().nanoseconds
+            pub.publish(cv.wrench_to_msg(t3, tau))
+            assert spin_until(node, ex, lambda: any(ns == t3 for ns, _ in got), 10.0)
             ex.shutdown()
             node.destroy_node()
     finally:
         assert stop(proc) in (0, -2)
     by_stamp = dict(got)
-    assert_allclose(by_stamp[1], 0.0)                       # not armed yet
-    assert 2 not in by_stamp                                # Inf rejected
-    assert_allclose(by_stamp[3], ThrustAllocator().allocate(tau).thrust)
+    assert_allclose(by_stamp[t0 + 1], 0.0)                  # not armed yet
+    assert t0 + 2 not in by_stamp                           # Inf rejected
+    assert_allclose(by_stamp[t3], ThrustAllocator().allocate(tau).thrust)
     assert 'rejected wrench: wrench: contains NaN or Inf' in (
         tmp_path / 'allocator.log').read_text()

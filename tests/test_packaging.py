@@ -101,14 +101,157 @@ def test_libraries_do_not_import_rclpy(module):
 
 
 def test_staleness_policy():
-    from auv_msgs_py.node_runtime import Staleness
+    from auv_msgs_py.node_runtime import Freshness, Staleness
 
     w = Staleness(0.05)
     assert not w.check(10**9)                   # no input yet: nothing to time out
-    w.fresh(0)
+    assert w.fresh(0) is Freshness.FRESH        # no stamp: judged by arrival
+    assert w.deadline_ns == 50_000_000
     assert not w.check(50_000_000)              # exactly the timeout: still fresh
     assert w.check(50_000_001) and w.stale      # just past it: stale, reported once
     assert not w.check(60_000_000)
-    assert w.fresh(70_000_000) and not w.stale  # the next valid input ends it
+    assert w.fresh(70_000_000) is Freshness.RESUMED and not w.stale   # the next input ends it
     with pytest.raises(ValueError, match='timeout'):
         w.set_timeout(0.0)
+
+
+def test_staleness_judges_the_age_of_the_data():
+    from auv_msgs_py.node_runtime import Freshness, Staleness
+
+    s = 1_700_000_000_000_000_000                # a ROS time [ns]
+    w = Staleness(0.017)
+    assert w.fresh(s + 4_000_000, s) is Freshness.FRESH   # processed 4 ms after its stamp
+    assert w.last_ns == s and w.deadline_ns == s + 17_000_000   # stamp + timeout, not arrival
+    assert not w.check(s + 17_000_000)
+    assert w.check(s + 17_000_001) and w.stale
+    # a queued sample (its producer died) processed 17.5 ms after its stamp: late, not fresh
+    assert w.fresh(s + 27_500_000, s + 10_000_000) is Freshness.LATE
+    assert w.stale and w.last_ns == s and not w.check(s + 27_500_000)
+    # exactly the timeout old: counts (the boundary of check), and ends the stale period
+    assert w.fresh(s + 37_000_000, s + 20_000_000) is Freshness.RESUMED
+    assert not w.stale and w.deadline_ns == s + 37_000_000
+    # a stamp from the future counts from its processing time: it cannot extend its life
+    assert w.fresh(s + 40_000_000, s + 90_000_000) is Freshness.FRESH
+    assert w.last_ns == s + 40_000_000 and w.deadline_ns == s + 57_000_000
+    # an older (but not late) sample does not move the deadline back
+    assert w.fresh(s + 41_000_000, s + 35_000_000) is Freshness.FRESH
+    assert w.last_ns == s + 40_000_000
+    w.set_timeout(0.005)                         # the deadline moves with the timeout
+    assert w.deadline_ns == s + 45_000_000
+    assert w.check(s + 45_000_001)
+
+
+class _FakeTimer:
+    def __init__(self, period_ns, callback):
+        self.timer_period_ns, self.callback = period_ns, callback
+        self.armed_at = None                     # clock time of the last reset; None: cancelled
+
+    def reset(self):
+        self.armed_at = self.clock.now().nanoseconds
+
+    def cancel(self):
+        self.armed_at = None
+
+    @property
+    def fires_at(self):
+        return None if self.armed_at is None else self.armed_at + self.timer_period_ns
+
+
+class _FakeNode:
+    """What InputWatchdog uses of an rclpy node: a settable clock, a timer, a logger."""
+
+    def __init__(self, now_ns):
+        import types
+
+        self.now = now_ns
+        self.logs = []
+        self.clock = types.SimpleNamespace(
+            now=lambda: types.SimpleNamespace(nanoseconds=self.now))
+        log = types.SimpleNamespace(
+            info=lambda text, **kw: self.logs.append(('info', text)),
+            warning=lambda text, **kw: self.logs.append(('warning', text)))
+        self.get_logger = lambda: log
+        self.get_clock = lambda: self.clock
+
+    def create_timer(self, period_s, callback, clock=None, autostart=True):
+        assert not autostart
+        self.timer = _FakeTimer(int(period_s * 1e9), callback)
+        self.timer.clock = clock
+        return self.timer
+
+
+def test_input_watchdog_fires_exactly_at_the_deadline():
+    from auv_msgs_py.node_runtime import InputWatchdog
+
+    s = 1_700_000_000_000_000_000
+    node = _FakeNode(s)
+    went_stale = []
+    w = InputWatchdog(node, 0.017, 'wrench', 'zero thrust', went_stale.append)
+    t = node.timer
+    assert t.fires_at is None and not w.live      # nothing to time out before the first input
+    node.now = s + 4_000_000
+    assert w.fresh(s)
+    assert t.fires_at == s + 17_000_001           # 1 ns past stamp + timeout
+    node.now = s + 13_000_000
+    assert w.fresh(s + 10_000_000)                # each counted input moves the deadline
+    assert t.fires_at == s + 27_000_001
+    node.now = s + 27_000_000                     # an early wake: the deadline is not past
+    t.callback()
+    assert not went_stale and w.live and t.fires_at == s + 27_000_001
+    node.now = s + 27_000_001
+    t.callback()
+    assert went_stale == [s + 27_000_001] and w.stale and t.fires_at is None
+    assert ('warning', 'no fresh wrench for 0.017 s: zero thrust') in node.logs
+    node.now = s + 40_000_000                     # a queued sample 20 ms old: not counted
+    assert not w.fresh(s + 20_000_000)
+    assert w.stale and w.late_count == 1 and t.fires_at is None
+    assert any('20.0 ms old' in text and 'not counted as fresh' in text
+               for level, text in node.logs if level == 'warning')
+    assert w.fresh(s + 39_000_000)                # a fresh one ends the stale period
+    assert not w.stale and t.fires_at == s + 56_000_001 and ('info', 'wrench resumed') in node.logs
+    w.set_timeout(0.030)
+    assert t.fires_at == s + 69_000_001
+    node.now = s + 69_000_001                     # a node that ticks polls the same policy
+    assert not w.poll() and went_stale[-1] == s + 69_000_001
+    t.callback()                                  # a firing already queued changes nothing
+    assert went_stale.count(s + 69_000_001) == 1 and t.fires_at is None
+
+
+@pytest.mark.parametrize('sim_time', [False, True])
+def test_input_watchdog_timer_on_ros_time(sim_time):
+    """The rclpy timer behind InputWatchdog fires past the deadline on the node's ROS clock:
+    the system clock, or /clock time with use_sim_time (set here as TimeSource does)."""
+    import time
+
+    from graph_util import ros_context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.time import Time
+
+    from auv_msgs_py.node_runtime import InputWatchdog
+
+    with ros_context() as ctx:
+        node = Node('watchdog_test', context=ctx)
+        clock = node.get_clock()
+        if sim_time:
+            clock._set_ros_time_is_active(True)
+            clock.set_ros_time_override(Time(nanoseconds=5_000_000_000))
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(node)
+        went_stale = []
+        w = InputWatchdog(node, 0.05, 'odometry', 'zero', went_stale.append)
+        stamp = clock.now().nanoseconds - 10_000_000
+        assert w.fresh(stamp)
+        end = time.monotonic() + 5.0
+        sim_ns = clock.now().nanoseconds
+        while not went_stale and time.monotonic() < end:
+            if sim_time:                          # /clock advancing in 1 ms steps
+                sim_ns += 1_000_000
+                clock.set_ros_time_override(Time(nanoseconds=sim_ns))
+            for _ in range(3):                    # whatever that step made ready runs now
+                ex.spin_once(timeout_sec=0.005)
+        ex.shutdown()
+        node.destroy_node()
+    assert went_stale and went_stale[0] > stamp + 50_000_000
+    if sim_time:                                  # the first /clock step past the deadline
+        assert went_stale[0] == stamp + 51_000_000

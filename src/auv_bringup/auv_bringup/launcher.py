@@ -9,7 +9,8 @@ two controllers subscribe before it publishes ``t = 0``. The run ends when the p
 with everything), a bounded wait, and SIGKILL only if they hang.
 
 Every process runs with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` unless the caller set
-another value: DDS traffic stays on this machine.
+another value: DDS traffic stays on this machine. In real-time mode the nodes of the control
+path (:data:`REALTIME_NODES`) run at ``SCHED_FIFO`` priority where the system permits it.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ from typing import Any
 
 import yaml
 
-__all__ = ['NODES', 'NodeProcess', 'GraphResult', 'launch_graph', 'main']
+__all__ = ['NODES', 'NodeProcess', 'GraphResult', 'scheduling_env', 'launch_graph', 'main']
 
 #: (node name, package, executable) in start order; the plant last.
 NODES = (
@@ -40,10 +41,21 @@ NODES = (
 )
 
 
-#: Input timeout of the controllers and the allocator in real-time mode [s]: 3 periods of
-#: the 100 Hz loop, so that late samples on a loaded machine do not make it flap (15 ms
-#: did, measured) while a dead input still gives the safe output within a few periods.
-REALTIME_TIMEOUT = 0.03
+#: Input timeout of the guidance, velocity controller and allocator in real-time mode [s].
+#: Judged on the age of the data (now - odometry stamp) with an exact-deadline timer, so a
+#: dead input gives zero thrust within the timeout + the allocator's wake-up (0.2-0.5 ms)
+#: of the last sample's stamp: 17 ms keeps that under two periods of the 100 Hz loop
+#: (20 ms), and leaves 7 ms beyond the 10 ms sample period for the latency from the plant
+#: to the allocator (p99 2.5-3.7 ms measured with :data:`REALTIME_NODES` at real-time
+#: priority, idle or under load). docs/DESIGN.md has the measured trade-off.
+REALTIME_TIMEOUT = 0.017
+
+#: Nodes on the control path, run at ``SCHED_FIFO`` :data:`REALTIME_PRIORITY` in real-time
+#: mode (``AUV_REALTIME_PRIORITY``, see :mod:`auv_msgs_py.node_runtime`); the recorder and
+#: the disturbance stay at normal priority. Without it the graph's own load (55-60 % of the
+#: two cores here) put p99 8.3 ms, p99.9 17 ms of latency on the chain at the allocator.
+REALTIME_NODES = ('plant', 'guidance', 'velocity_controller', 'allocator')
+REALTIME_PRIORITY = 50
 
 
 def executable_path(package: str, executable: str) -> pathlib.Path:
@@ -113,6 +125,15 @@ def _env(domain_id: int | None) -> dict[str, str]:
     return env
 
 
+def scheduling_env(name: str, mode: str) -> dict[str, str]:
+    """Environment that sets the scheduling of node ``name`` in ``mode`` (empty: normal)."""
+    from auv_msgs_py.node_runtime import REALTIME_PRIORITY_ENV
+
+    if mode == 'realtime' and name in REALTIME_NODES:
+        return {REALTIME_PRIORITY_ENV: str(REALTIME_PRIORITY)}
+    return {}
+
+
 def write_param_files(params: dict[str, dict[str, Any]], directory: pathlib.Path
                       ) -> dict[str, pathlib.Path]:
     """One ROS parameter file per node (``<node>: ros__parameters: ...``)."""
@@ -134,7 +155,7 @@ def graph_parameters(params: dict[str, dict[str, Any]], bag: pathlib.Path | None
         out.setdefault(name, {})['use_sim_time'] = sim
     out['disturbance']['mode'] = 'lockstep' if sim else 'realtime'
     if not sim:
-        # Real time: a dead input gives the safe output within a few 10 ms control periods.
+        # Real time: a dead input gives the safe output within two 10 ms control periods.
         out['guidance'].setdefault('odom_timeout', REALTIME_TIMEOUT)
         out['velocity_controller'].setdefault('input_timeout', REALTIME_TIMEOUT)
         out['allocator'].setdefault('wrench_timeout', REALTIME_TIMEOUT)
@@ -192,7 +213,8 @@ def launch_graph(params: dict[str, dict[str, Any]], run_dir: str | pathlib.Path,
             cmd = [str(executable_path(package, exe)), '--ros-args', '--params-file',
                    str(files[name])]
             with open(log, 'w') as out:
-                proc = subprocess.Popen(cmd, env=env, stdout=out, stderr=subprocess.STDOUT,
+                proc = subprocess.Popen(cmd, env={**env, **scheduling_env(name, mode)},
+                                        stdout=out, stderr=subprocess.STDOUT,
                                         start_new_session=True)
             started.append(NodeProcess(name, proc, log))
         plant = started[-1]

@@ -17,8 +17,11 @@ deterministic. If no answer arrives for ``lockstep.resend_period`` wall seconds 
 published again (consumers ignore repeated stamps). The run ends after ``duration`` seconds of
 simulated time; the node then exits.
 
-``realtime`` (hardware-in-the-loop): a wall timer steps the plant every ``dt``; the latest
-setpoints are used while younger than ``input_timeout``, otherwise zero thrust (safe output).
+``realtime`` (hardware-in-the-loop): a timer steps the plant every ``dt`` of ROS time (the
+system clock) and stamps the odometry with that time; the latest setpoints are used while
+their data is younger than ``input_timeout`` (ROS time minus the setpoint's stamp, the
+odometry sample it answers; :class:`auv_msgs_py.node_runtime.Staleness`), otherwise zero
+thrust (safe output). A setpoint already older than ``input_timeout`` on arrival is not used.
 
 Safe behaviour: a malformed setpoint (NaN/Inf, wrong length, unknown thruster names) is
 rejected with a throttled error naming the problem and the last valid setpoint stays in use.
@@ -42,7 +45,13 @@ from auv_dynamics.plant import PitchLimitExceeded, Plant
 from auv_dynamics.plant_config import PARAMS
 from auv_msgs_py import conversions as cv
 from auv_msgs_py.geometry import time_to_ns
-from auv_msgs_py.node_runtime import RejectionLog, run_node, RunFinished, Staleness, StartupError
+from auv_msgs_py.node_runtime import (
+    InputWatchdog,
+    RejectionLog,
+    run_node,
+    RunFinished,
+    StartupError,
+)
 from auv_msgs_py.params import declare, values
 from auv_msgs_py.qos import qos_for
 from auv_msgs_py.shared import default_config_path
@@ -77,7 +86,9 @@ class PlantNode(Node):
         self.progress_every = max(1, int(round(5.0 / cfg['dt'])))   # log every 5 s sim time
         self.thrust = np.zeros(5)
         self.thrust_ns: int | None = None           # stamp of the setpoint in use
-        self.staleness = Staleness(cfg['input_timeout'])   # realtime: wall-clock ns
+        self.setpoint_watch = (InputWatchdog(self, cfg['input_timeout'], 'setpoint',
+                                             'zero thrust (safe output)')
+                               if cfg['mode'] == 'realtime' else None)
         self.current = np.zeros(3)
         self.current_ns: int | None = None
         self.wrench = np.zeros(5)
@@ -119,9 +130,10 @@ class PlantNode(Node):
         except cv.MessageError as exc:
             self.rejections.reject('setpoint', exc)
             return
+        if self.setpoint_watch is not None and not self.setpoint_watch.fresh(ns):
+            return                                  # realtime: too old to apply
         self.thrust = np.clip(thrust, self.t_min, self.t_max)
         self.thrust_ns = ns
-        self.staleness.fresh(time.monotonic_ns())
         self.try_advance()
 
     def on_current(self, msg) -> None:
@@ -214,9 +226,7 @@ class PlantNode(Node):
 
     # -- realtime -------------------------------------------------------------------------------
     def realtime_tick(self) -> None:
-        if self.staleness.check(time.monotonic_ns()):
-            self.get_logger().warning('setpoints stale: zero thrust (safe output)')
-        if self.staleness.stale or self.staleness.last_ns is None:
+        if not self.setpoint_watch.poll():
             self.thrust = np.zeros(5)
         self.advance()
         state = self.plant.state

@@ -13,8 +13,12 @@ Publishes, for every odometry sample, stamped with the sample's stamp
 
 Safe output: a malformed odometry message (NaN, wrong frame, roll) is rejected and the last
 command stays; a sample the guidance law refuses (e.g. pitch beyond the model) gives a zero
-velocity command and ``success = 0``; no valid odometry for ``odom_timeout`` seconds of ROS
-time gives a zero command and ``stale = 1`` until odometry resumes.
+velocity command and ``success = 0``. Odometry counts as fresh while its data is younger
+than ``odom_timeout`` (ROS time minus the sample's stamp, see
+:class:`auv_msgs_py.node_runtime.Staleness`); when the newest fresh sample passes that age
+a deadline timer publishes a zero command with ``stale = 1``, held until fresh odometry
+resumes. A sample already older than ``odom_timeout`` when it is processed counts as
+missing: it is not answered (throttled warning).
 """
 
 from __future__ import annotations
@@ -28,7 +32,7 @@ from std_msgs.msg import Float64MultiArray
 from auv_guidance_mpc.core import GuidanceCore, STATUS_FIELDS
 from auv_guidance_mpc.node_config import PARAMS, settings_from_params
 from auv_msgs_py import conversions as cv
-from auv_msgs_py.node_runtime import RejectionLog, run_node, Staleness, StartupError
+from auv_msgs_py.node_runtime import InputWatchdog, RejectionLog, run_node, StartupError
 from auv_msgs_py.params import declare, values
 from auv_msgs_py.qos import qos_for
 
@@ -48,7 +52,6 @@ class GuidanceNode(Node):
         self.cfg = cfg
         self.last_ns: int | None = None           # stamp of the last sample answered
         self.last_answer: tuple = ()              # its messages, re-sent on a repeated stamp
-        self.staleness = Staleness(cfg['odom_timeout'])
         self.pub_cmd = self.create_publisher(TwistStamped, '/auv/cmd_vel',
                                              qos_for('/auv/cmd_vel'))
         self.pub_ref = self.create_publisher(Odometry, '/auv/guidance/reference',
@@ -57,8 +60,8 @@ class GuidanceNode(Node):
                                                 qos_for('/auv/guidance/status'))
         self.create_subscription(Odometry, '/auv/odometry', self.on_odometry,
                                  qos_for('/auv/odometry'))
-        # Checked at a third of the timeout: the safe output follows within 4/3 timeouts.
-        self.create_timer(min(0.05, cfg['odom_timeout'] / 3.0), self.watchdog)
+        self.odom_watch = InputWatchdog(self, cfg['odom_timeout'], 'odometry',
+                                        'zero velocity command', self.publish_safe)
         self.add_on_set_parameters_callback(self.on_set_parameters)
         self.get_logger().info(f"guidance ready: method={cfg['method']} "
                                f"profile={cfg['profile']} Ts={cfg['Ts']} s "
@@ -70,7 +73,7 @@ class GuidanceNode(Node):
         for p in params:
             if p.name == 'odom_timeout':
                 self.cfg = {**self.cfg, 'odom_timeout': p.value}
-                self.staleness.set_timeout(p.value)
+                self.odom_watch.set_timeout(p.value)
         return SetParametersResult(successful=True)
 
     def on_odometry(self, msg: Odometry) -> None:
@@ -88,8 +91,9 @@ class GuidanceNode(Node):
                     pub.publish(out_msg)
             return
         self.last_ns = ns
-        if self.staleness.fresh(self.get_clock().now().nanoseconds):
-            self.get_logger().info('odometry resumed')
+        if not self.odom_watch.fresh(ns):
+            self.last_answer = ()                   # too old to act on: as if missing
+            return
         try:
             out = self.core.update(ns, eta, nu)
         except ValueError as exc:
@@ -109,15 +113,8 @@ class GuidanceNode(Node):
         self.pub_cmd.publish(cv.twist_to_msg(ns, np.zeros(5)))
         status = dict.fromkeys(STATUS_FIELDS, float('nan'))
         status.update(stamp=ns * 1e-9, solved=0.0, success=success,
-                      stale=float(self.staleness.stale))
+                      stale=float(self.odom_watch.stale))
         self.pub_status.publish(cv.status_to_msg(status))
-
-    def watchdog(self) -> None:
-        now = self.get_clock().now().nanoseconds
-        if self.staleness.check(now):
-            self.get_logger().warning(
-                f"no valid odometry for {self.cfg['odom_timeout']} s: zero velocity command")
-            self.publish_safe(now)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -38,8 +38,8 @@ PARAMS = (
                 (0.0, 100.0), read_only=True) for a in AXES),
     *(ParamSpec(f'pd.kd.{a}', 0.2, f'PD outer loop: derivative gain on {a} [-]',
                 (0.0, 100.0), read_only=True) for a in AXES),
-    ParamSpec('odom_timeout', 0.5, 'no valid odometry for this long: zero command [s]',
-              (1e-3, 60.0)),
+    ParamSpec('odom_timeout', 0.5, 'odometry whose stamp is older than this counts as missing: '
+              'zero command [s, ROS time]', (1e-3, 60.0)),
 )
 
 

@@ -4,16 +4,30 @@
 ``ExternalShutdownException``, ``destroy_node()`` and ``rclpy.try_shutdown()`` in ``finally``
 (``demo_nodes_py/topics/talker.py``). A node whose start-up fails with a configuration error
 prints one line naming the problem and exits with status 2 instead of a traceback.
+
+With ``AUV_REALTIME_PRIORITY=<1..99>`` in its environment a node runs under ``SCHED_FIFO`` at
+that priority, set before ``rclpy.init()`` so that the DDS threads inherit it (the launcher
+does this for the control path in real-time mode, as ros2_control's controller manager runs
+its loop at ``SCHED_FIFO`` 50); where that is not permitted the node says so and runs at
+normal priority.
+
+Also here: the one staleness policy of the graph (:class:`Staleness`, pure) and its
+exact-deadline timer (:class:`InputWatchdog`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+import enum
 import os
 import re
 import sys
 
-__all__ = ['run_node', 'StartupError', 'RunFinished', 'RejectionLog', 'Staleness']
+__all__ = ['run_node', 'StartupError', 'RunFinished', 'RejectionLog', 'Freshness', 'Staleness',
+           'InputWatchdog', 'REALTIME_PRIORITY_ENV']
+
+#: Environment variable: ``SCHED_FIFO`` priority of the node's process (unset or 0: normal).
+REALTIME_PRIORITY_ENV = 'AUV_REALTIME_PRIORITY'
 
 
 class StartupError(RuntimeError):
@@ -34,6 +48,7 @@ def run_node(factory: Callable[[], object], args: list[str] | None = None) -> in
     from rclpy.executors import ExternalShutdownException
 
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    scheduling = _realtime_priority()
     try:
         rclpy.init(args=args)
     except Exception as exc:  # rcl's errors for bad --ros-args / parameter files
@@ -45,6 +60,9 @@ def run_node(factory: Callable[[], object], args: list[str] | None = None) -> in
     status = 0
     try:
         node = factory()
+        if scheduling is not None:
+            level, text = scheduling
+            getattr(node.get_logger(), level)(text)
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -63,6 +81,20 @@ def run_node(factory: Callable[[], object], args: list[str] | None = None) -> in
             node.destroy_node()
         rclpy.try_shutdown()
     return status
+
+
+def _realtime_priority() -> tuple[str, str] | None:
+    """Apply ``$AUV_REALTIME_PRIORITY`` to this process; (log level, message) or None."""
+    text = os.environ.get(REALTIME_PRIORITY_ENV, '').strip()
+    if text in ('', '0'):
+        return None
+    try:
+        priority = int(text)
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (ValueError, OSError) as exc:
+        return 'warning', (f'{REALTIME_PRIORITY_ENV}={text}: SCHED_FIFO not applied ({exc}); '
+                           'running at normal priority')
+    return 'info', f'scheduling: SCHED_FIFO priority {priority}'
 
 
 class RejectionLog:
@@ -93,18 +125,35 @@ class RejectionLog:
             self._logger.error(f'rejected {what}: {text} ({self.count} rejected so far)')
 
 
-class Staleness:
-    """The one staleness policy of the graph (pure logic; times are ROS-time nanoseconds).
+class Freshness(enum.Enum):
+    """What :meth:`Staleness.fresh` made of a valid input."""
 
-    Every consumer of commands or state (guidance, velocity controller, allocator, driver)
-    holds one: :meth:`fresh` on each valid input, :meth:`check` from a watchdog timer. After
-    ``timeout`` seconds without a valid input the node goes to its documented safe output,
-    says so in its status (``stale``) and recovers at the next valid input.
+    FRESH = 'fresh'        # counted; the input was fresh already
+    RESUMED = 'resumed'    # counted; it ends a stale period
+    LATE = 'late'          # older than the timeout when processed: not counted, as if missing
+
+
+class Staleness:
+    """The one staleness policy of the graph (pure logic; times are integer nanoseconds).
+
+    An input is fresh while its *data* is younger than ``timeout``. The data time of a
+    sample is the earlier of its stamp (``header.stamp``: in this graph the odometry sample
+    time, ROS time) and the time it is processed, so a sample that sat in a queue is judged
+    by its age, not by its arrival, and a stamp from the future cannot extend its own life.
+    Without a stamp the processing time is the data time (judged by arrival).
+
+    Every consumer of commands or state (guidance, velocity controller, allocator, real-time
+    plant, driver) holds one, through :class:`InputWatchdog`: :meth:`fresh` on each valid
+    input, :meth:`check` when its deadline passes. After ``timeout`` without a fresh input
+    the node goes to its documented safe output, says so in its status (``stale``) and
+    recovers at the next fresh input. A sample already older than ``timeout`` when it is
+    processed is :attr:`Freshness.LATE`: it counts as missing and does not end a stale
+    period.
     """
 
     def __init__(self, timeout: float) -> None:
         self.set_timeout(timeout)
-        self.last_ns: int | None = None
+        self.last_ns: int | None = None     # data time of the newest counted input
         self.stale = False
 
     def set_timeout(self, timeout: float) -> None:
@@ -114,15 +163,126 @@ class Staleness:
         self.timeout = float(timeout)
         self._timeout_ns = int(round(timeout * 1e9))
 
-    def fresh(self, now_ns: int) -> bool:
-        """Record a valid input at ``now_ns``; True when it ends a stale period."""
-        self.last_ns = now_ns
+    @property
+    def deadline_ns(self) -> int | None:
+        """Last instant [ns] at which the newest counted input is still fresh (None: none yet)."""
+        return None if self.last_ns is None else self.last_ns + self._timeout_ns
+
+    def fresh(self, now_ns: int, stamp_ns: int | None = None) -> Freshness:
+        """Count a valid input processed at ``now_ns`` whose data is stamped ``stamp_ns``."""
+        data_ns = now_ns if stamp_ns is None else min(stamp_ns, now_ns)
+        if now_ns - data_ns > self._timeout_ns:
+            return Freshness.LATE
+        if self.last_ns is None or data_ns > self.last_ns:
+            self.last_ns = data_ns
         resumed, self.stale = self.stale, False
-        return resumed
+        return Freshness.RESUMED if resumed else Freshness.FRESH
 
     def check(self, now_ns: int) -> bool:
-        """True exactly once, when the input has just become stale."""
-        if self.last_ns is None or self.stale or now_ns - self.last_ns <= self._timeout_ns:
+        """True exactly once, when the input has just become stale (``now_ns`` past the
+        deadline)."""
+        if self.last_ns is None or self.stale or now_ns <= self.deadline_ns:
             return False
         self.stale = True
         return True
+
+
+class InputWatchdog:
+    """:class:`Staleness` of one input of a node, with an exact-deadline timer.
+
+    One rclpy timer on ``clock`` (default the node's clock: ROS time, i.e. the system clock
+    in real time and ``/clock`` with ``use_sim_time``) is re-armed at every counted input to
+    fire 1 ns after its deadline; it is cancelled while the input is stale. The safe output
+    therefore follows the deadline by the executor's wake-up latency (0.2-0.5 ms measured
+    here), with no polling. Log lines: a warning when the input goes stale (``no fresh
+    <what> for <timeout> s: <safe>``), an info line when it resumes, and a throttled warning
+    for each late sample.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        The node that owns the timer and the logger.
+    timeout : float
+        [s], > 0.
+    what : str
+        The input, for the log (``'odometry'``).
+    safe : str
+        The safe output, for the log (``'zero velocity command'``).
+    on_stale : callable, optional
+        ``on_stale(now_ns)``, called once when the input goes stale: publish the safe output.
+    clock : rclpy.clock.Clock, optional
+        The clock of the deadline (the mock driver judges by arrival on the steady clock).
+    """
+
+    def __init__(self, node, timeout: float, what: str, safe: str,
+                 on_stale: Callable[[int], None] | None = None, clock=None) -> None:
+        self.policy = Staleness(timeout)
+        self.late_count = 0
+        self._clock = node.get_clock() if clock is None else clock
+        self._logger = node.get_logger()
+        self._what, self._safe, self._on_stale = what, safe, on_stale
+        self._timer = node.create_timer(timeout, self._on_timer, clock=self._clock,
+                                        autostart=False)
+
+    @property
+    def stale(self) -> bool:
+        """The input went stale and has not resumed."""
+        return self.policy.stale
+
+    @property
+    def live(self) -> bool:
+        """A fresh input is in hand (one has been counted and the input is not stale)."""
+        return self.policy.last_ns is not None and not self.policy.stale
+
+    def now_ns(self) -> int:
+        """Time of the watchdog's clock [ns]."""
+        return self._clock.now().nanoseconds
+
+    def set_timeout(self, timeout: float) -> None:
+        """Change the timeout [s]; the deadline of the input in hand moves with it."""
+        self.policy.set_timeout(timeout)
+        self._arm(self.now_ns())
+
+    def fresh(self, stamp_ns: int | None = None) -> bool:
+        """Count a valid input stamped ``stamp_ns`` [ns]; False when it is too old to count
+        (the caller then treats it as missing)."""
+        now = self.now_ns()
+        state = self.policy.fresh(now, stamp_ns)
+        if state is Freshness.LATE:
+            self.late_count += 1
+            self._logger.warning(
+                f'{self._what} sample {(now - stamp_ns) * 1e-6:.1f} ms old when processed, '
+                f'beyond the {self.policy.timeout * 1e3:g} ms timeout: not counted as fresh '
+                f'({self.late_count} late so far)', throttle_duration_sec=1.0)
+            self.poll(now)                   # its deadline has passed: go stale now
+            return False
+        if state is Freshness.RESUMED:
+            self._logger.info(f'{self._what} resumed')
+        self._arm(now)
+        return True
+
+    def poll(self, now_ns: int | None = None) -> bool:
+        """Go stale if the deadline has passed (safe output, log); True while :attr:`live`."""
+        now = self.now_ns() if now_ns is None else now_ns
+        if self.policy.check(now):
+            self._timer.cancel()
+            self._logger.warning(f'no fresh {self._what} for {self.policy.timeout:g} s: '
+                                 f'{self._safe}')
+            if self._on_stale is not None:
+                self._on_stale(now)
+        return self.live
+
+    def _arm(self, now_ns: int) -> None:
+        deadline = self.policy.deadline_ns
+        if deadline is None or self.policy.stale:
+            self._timer.cancel()
+            return
+        self._timer.timer_period_ns = max(1, deadline + 1 - now_ns)
+        self._timer.reset()
+
+    def _on_timer(self) -> None:
+        now = self.now_ns()
+        if self.poll(now):
+            self._arm(now)                   # woke before the deadline: wait for it again
+        else:
+            self._timer.cancel()

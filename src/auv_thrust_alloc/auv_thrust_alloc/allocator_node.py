@@ -12,8 +12,11 @@ Publishes
 Service
     ``~/arm`` (``std_srvs/SetBool``): thrust stays zero until armed.
 
-Safe output: zero thrust while disarmed, and when no valid wrench arrived for
-``wrench_timeout`` seconds of ROS time (checked by a watchdog timer). A malformed wrench is
+Safe output: zero thrust while disarmed, and once the newest valid wrench is older than
+``wrench_timeout``: its age is ROS time minus its stamp (the odometry sample it answers; see
+:class:`auv_msgs_py.node_runtime.Staleness`), and a deadline timer publishes the zero
+setpoints when it passes. A wrench already older than ``wrench_timeout`` when it is
+processed counts as missing (no setpoint, throttled warning). A malformed wrench is
 rejected with a throttled error naming the problem; the last valid one stays in use.
 """
 
@@ -29,7 +32,7 @@ from std_srvs.srv import SetBool
 from auv_msgs_py import conversions as cv
 from auv_msgs_py.config_io import ConfigError, load_yaml, section
 from auv_msgs_py.contract import THRUSTER_NAMES
-from auv_msgs_py.node_runtime import RejectionLog, run_node, Staleness, StartupError
+from auv_msgs_py.node_runtime import InputWatchdog, RejectionLog, run_node, StartupError
 from auv_msgs_py.params import declare, values
 from auv_msgs_py.qos import qos_for
 from auv_msgs_py.shared import default_config_path
@@ -52,7 +55,6 @@ class AllocatorNode(Node):
             raise StartupError(f'allocator: {exc}') from None
         self.cfg = cfg
         self.armed = bool(cfg['auto_arm'])
-        self.staleness = Staleness(cfg['wrench_timeout'])
         self.last_stamp: int | None = None           # stamp of the last valid wrench
         self.pub_setpoint = self.create_publisher(
             JointState, '/auv/thrusters/setpoint', qos_for('/auv/thrusters/setpoint'))
@@ -62,8 +64,8 @@ class AllocatorNode(Node):
         self.create_subscription(WrenchStamped, '/auv/wrench_cmd', self.on_wrench,
                                  qos_for('/auv/wrench_cmd'))
         self.create_service(SetBool, '~/arm', self.on_arm)
-        # Checked at a third of the timeout: the safe output follows within 4/3 timeouts.
-        self.create_timer(min(0.05, cfg['wrench_timeout'] / 3.0), self.watchdog)
+        self.wrench_watch = InputWatchdog(self, cfg['wrench_timeout'], 'wrench',
+                                          'zero thrust (safe output)', self.publish_zero)
         self.publish_armed()
         self.add_on_set_parameters_callback(self.on_set_parameters)
         self.get_logger().info(f"allocator ready: saturation={cfg['saturation']} "
@@ -75,7 +77,7 @@ class AllocatorNode(Node):
         for p in params:
             if p.name == 'wrench_timeout':
                 self.cfg = {**self.cfg, 'wrench_timeout': p.value}
-                self.staleness.set_timeout(p.value)
+                self.wrench_watch.set_timeout(p.value)
         return SetParametersResult(successful=True)
 
     def publish_armed(self) -> None:
@@ -102,8 +104,8 @@ class AllocatorNode(Node):
                 f'stamp went backwards ({ns} ns after {self.last_stamp} ns)'))
             return
         self.last_stamp = ns
-        if self.staleness.fresh(self.get_clock().now().nanoseconds):
-            self.get_logger().info('wrench input resumed')
+        if not self.wrench_watch.fresh(ns):
+            return                                  # too old to act on: as if missing
         result = self.allocator.allocate(tau)
         thrust = result.thrust if self.armed else np.zeros(5)
         if not self.armed:
@@ -113,15 +115,11 @@ class AllocatorNode(Node):
     def publish(self, ns: int, thrust: np.ndarray, result) -> None:
         self.pub_setpoint.publish(cv.thrust_to_msg(ns, thrust, THRUSTER_NAMES))
         self.pub_status.publish(cv.status_to_msg(status_fields(
-            ns, thrust, result, self.allocator, self.armed, self.staleness.stale)))
+            ns, thrust, result, self.allocator, self.armed, self.wrench_watch.stale)))
 
-    def watchdog(self) -> None:
-        """Zero thrust once the wrench input is older than ``wrench_timeout``."""
-        now = self.get_clock().now().nanoseconds
-        if self.staleness.check(now):
-            self.get_logger().warning(
-                f"no wrench for {self.cfg['wrench_timeout']} s: zero thrust (safe output)")
-            self.publish(now, np.zeros(5), None)
+    def publish_zero(self, now_ns: int) -> None:
+        """The safe output: zero thrust stamped ``now_ns``, status ``stale``."""
+        self.publish(now_ns, np.zeros(5), None)
 
 
 def main(args: list[str] | None = None) -> int:

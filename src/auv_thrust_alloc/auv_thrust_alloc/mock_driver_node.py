@@ -6,13 +6,14 @@ driver can be checked by the same test (``tests/test_driver_conformance.py``).
 
 Subscribes ``/auv/thrusters/setpoint`` (``JointState``, effort [N]) and ``/auv/armed``
 (``Bool``, latched). Publishes ``/auv/thrusters/applied`` (``JointState``) every
-``period`` seconds: zero while not armed or when the last valid setpoint is older than
-``setpoint_timeout``; else the last valid setpoint clamped to the thruster limits.
+``period`` seconds: zero while not armed or when the last valid setpoint arrived more than
+``setpoint_timeout`` ago; else the last valid setpoint clamped to the thruster limits. The
+timeout is judged by arrival on the steady clock (the same
+:class:`auv_msgs_py.node_runtime.Staleness` policy without stamps): a driver need not share
+the controllers' clock. When it passes, the zero is published at once, not at the next tick.
 """
 
 from __future__ import annotations
-
-import time
 
 import numpy as np
 from rclpy.clock import Clock, ClockType
@@ -23,7 +24,7 @@ from std_msgs.msg import Bool
 from auv_msgs_py import conversions as cv
 from auv_msgs_py.config_io import ConfigError, load_yaml, section
 from auv_msgs_py.contract import THRUSTER_NAMES
-from auv_msgs_py.node_runtime import RejectionLog, run_node, Staleness, StartupError
+from auv_msgs_py.node_runtime import InputWatchdog, RejectionLog, run_node, StartupError
 from auv_msgs_py.params import declare, ParamSpec, values
 from auv_msgs_py.qos import qos_for
 from auv_msgs_py.shared import default_config_path
@@ -33,8 +34,8 @@ PARAMS = (
     ParamSpec('vehicle_file', '', 'vehicle YAML with the thruster limits (empty: '
               'share/auv_thrust_alloc/config/vehicle.yaml)', read_only=True),
     ParamSpec('period', 0.01, 'output period [s, wall clock]', (1e-3, 1.0), read_only=True),
-    ParamSpec('setpoint_timeout', 0.2, 'a setpoint older than this gives zero thrust '
-              '[s, wall clock]', (1e-3, 10.0), read_only=True),
+    ParamSpec('setpoint_timeout', 0.2, 'a setpoint received longer ago than this gives zero '
+              'thrust [s, steady clock]', (1e-3, 10.0), read_only=True),
 )
 
 
@@ -55,13 +56,16 @@ class MockDriverNode(Node):
         self.lo, self.hi = np.asarray(geometry.t_min), np.asarray(geometry.t_max)
         self.armed = False
         self.setpoint = np.zeros(5)
-        self.staleness = Staleness(cfg['setpoint_timeout'])   # wall-clock ns
         self.pub = self.create_publisher(JointState, '/auv/thrusters/applied',
                                          qos_for('/auv/thrusters/applied'))
         self.create_subscription(JointState, '/auv/thrusters/setpoint', self.on_setpoint,
                                  qos_for('/auv/thrusters/setpoint'))
         self.create_subscription(Bool, '/auv/armed', self.on_armed, qos_for('/auv/armed'))
-        self.create_timer(cfg['period'], self.tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.setpoint_watch = InputWatchdog(self, cfg['setpoint_timeout'], 'setpoint',
+                                            'zero thrust', lambda now_ns: self.tick(),
+                                            clock=steady)
+        self.create_timer(cfg['period'], self.tick, clock=steady)
         self.get_logger().info('mock driver ready (not armed)')
 
     def on_armed(self, msg: Bool) -> None:
@@ -76,12 +80,10 @@ class MockDriverNode(Node):
             self.rejections.reject('setpoint', exc)
             return
         self.setpoint = np.clip(thrust, self.lo, self.hi)
-        self.staleness.fresh(time.monotonic_ns())
+        self.setpoint_watch.fresh()                 # judged by arrival
 
     def tick(self) -> None:
-        if self.staleness.check(time.monotonic_ns()):
-            self.get_logger().warning('setpoints stale: zero thrust')
-        fresh = self.staleness.last_ns is not None and not self.staleness.stale
+        fresh = self.setpoint_watch.poll()
         applied = self.setpoint if (self.armed and fresh) else np.zeros(5)
         self.pub.publish(cv.thrust_to_msg(self.get_clock().now().nanoseconds, applied,
                                           THRUSTER_NAMES))

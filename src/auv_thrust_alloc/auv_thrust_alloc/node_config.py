@@ -26,8 +26,8 @@ PARAMS = (
               read_only=True),
     ParamSpec('auto_arm', False, 'arm at start-up (simulation); a vehicle arms via ~/arm',
               read_only=True),
-    ParamSpec('wrench_timeout', 0.5, 'a wrench older than this gives zero thrust [s, ROS time]',
-              (1e-3, 60.0)),
+    ParamSpec('wrench_timeout', 0.5, 'a wrench whose stamp is older than this counts as missing: '
+              'zero thrust [s, ROS time]', (1e-3, 60.0)),
 )
 
 

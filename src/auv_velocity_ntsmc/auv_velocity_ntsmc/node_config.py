@@ -54,8 +54,8 @@ PARAMS = (
               (0.0, 10.0), read_only=True),
     ParamSpec('dt', 0.01, 'step assumed for the first sample [s]', (1e-4, 1.0),
               read_only=True),
-    ParamSpec('input_timeout', 0.5, 'no fresh command/odometry for this long: zero wrench '
-              '[s, ROS time]', (1e-3, 60.0)),
+    ParamSpec('input_timeout', 0.5, 'a command/odometry pair whose stamp is older than this '
+              'counts as missing: zero wrench [s, ROS time]', (1e-3, 60.0)),
     *_per_dof('tau_max', _LIM.tau_max, 'output box, upper', _UNITS['force'], (-1e4, 1e4),
               True),
     *_per_dof('tau_min', _LIM.tau_min, 'output box, lower', _UNITS['force'], (-1e4, 1e4),

@@ -16,8 +16,13 @@ while running: a candidate set is validated first (nothing changes if it is refu
 swapped in at the next sample, keeping the controller's state.
 
 Safe output: a malformed message is rejected and the last valid one stays in use; a sample
-the law refuses gives a zero wrench; no fresh command or odometry for ``input_timeout``
-seconds of ROS time gives a zero wrench and ``stale = 1`` until input resumes.
+the law refuses gives a zero wrench. A (command, odometry) pair counts as fresh while its
+data is younger than ``input_timeout`` (ROS time minus the pair's stamp, the odometry sample
+time; see :class:`auv_msgs_py.node_runtime.Staleness`); when the newest fresh pair passes
+that age a deadline timer publishes a zero wrench with ``stale = 1``, held until fresh input
+resumes. So after the guidance dies the commands still queued here cannot keep the wrench
+alive: they are judged by their stamps. A pair already older than ``input_timeout`` when it
+is complete counts as missing: it is not answered (throttled warning).
 """
 
 from __future__ import annotations
@@ -30,7 +35,7 @@ from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
 from auv_msgs_py import conversions as cv
-from auv_msgs_py.node_runtime import RejectionLog, run_node, Staleness, StartupError
+from auv_msgs_py.node_runtime import InputWatchdog, RejectionLog, run_node, StartupError
 from auv_msgs_py.params import declare, values
 from auv_msgs_py.qos import qos_for
 from auv_msgs_py.shared import default_config_path
@@ -59,7 +64,6 @@ class VelocityControllerNode(Node):
         self.cmd: dict[int, np.ndarray] = {}
         self.last_ns: int | None = None
         self.last_answer: tuple = ()             # messages of the last sample, for re-sends
-        self.staleness = Staleness(cfg['input_timeout'])
         self.pending = None                      # validated settings to swap in
         self.pub_wrench = self.create_publisher(WrenchStamped, '/auv/wrench_cmd',
                                                 qos_for('/auv/wrench_cmd'))
@@ -70,8 +74,8 @@ class VelocityControllerNode(Node):
                                  qos_for('/auv/odometry'))
         self.create_subscription(TwistStamped, '/auv/cmd_vel', self.on_command,
                                  qos_for('/auv/cmd_vel'))
-        # Checked at a third of the timeout: the safe output follows within 4/3 timeouts.
-        self.create_timer(min(0.05, cfg['input_timeout'] / 3.0), self.watchdog)
+        self.input_watch = InputWatchdog(self, cfg['input_timeout'], 'command/odometry',
+                                         'zero wrench', self.publish_safe)
         self.add_on_set_parameters_callback(self.on_set_parameters)
         self.get_logger().info(f"velocity controller ready: law={cfg['law']} "
                                f"rbf={cfg['rbf.enabled']} vehicle={self.vehicle_file}")
@@ -90,6 +94,8 @@ class VelocityControllerNode(Node):
             except (TypeError, ValueError) as exc:
                 return SetParametersResult(successful=False, reason=str(exc))
             self.pending = settings
+        if 'input_timeout' in (p.name for p in params):
+            self.input_watch.set_timeout(candidate['input_timeout'])
         self.cfg = candidate
         return SetParametersResult(successful=True)
 
@@ -131,8 +137,9 @@ class VelocityControllerNode(Node):
                     pub.publish(out_msg)
             return
         self.last_ns = ns
-        if self.staleness.fresh(self.get_clock().now().nanoseconds):
-            self.get_logger().info('input resumed')
+        if not self.input_watch.fresh(ns):
+            self.last_answer = ()                   # too old to act on: as if missing
+            return
         if self.pending is not None:
             self.core.retune(self.pending)
             self.pending = None
@@ -155,14 +162,7 @@ class VelocityControllerNode(Node):
         self.pub_status.publish(cv.status_to_msg({
             'stamp': ns * 1e-9, 'error': nan5, 's': nan5, 'eps': nan5,
             'disturbance_estimate': nan5, 'rbf_weight_norm': float('nan'),
-            'saturated': np.zeros(5), 'v_ref': nan5, 'stale': float(self.staleness.stale)}))
-
-    def watchdog(self) -> None:
-        now = self.get_clock().now().nanoseconds
-        if self.staleness.check(now):
-            self.get_logger().warning(
-                f"no fresh command/odometry for {self.cfg['input_timeout']} s: zero wrench")
-            self.publish_safe(now)
+            'saturated': np.zeros(5), 'v_ref': nan5, 'stale': float(self.input_watch.stale)}))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -16,7 +16,7 @@ HOW_TO_READ = """How to read it (the reasons are in [DESIGN.md](DESIGN.md)):
 - **x, y of every MPC method in Case 1** (about 0.6 m) are the frozen-J prediction bias at
   Ts = 1 s: over the 10 s horizon the helix turns 1 rad and the straight-line prediction
   is off by metres. The exact QP has it too, so it is not a solver issue.
-  `mpc_apso_ntsmc_improved` predicts along the rollout and removes most of it (0.10-0.16 m).
+  `mpc_apso_ntsmc_improved` predicts along the rollout and removes most of it (0.10-0.13 m).
 - **The paper-faithful APSO** (random start every step, no velocity clamp) returns a first
   move that differs from the optimum by up to half the increment bound; its angle errors
   (0.05-0.11 rad) come from that, and are of the same size as the paper's. The exact QP on
@@ -25,7 +25,7 @@ HOW_TO_READ = """How to read it (the reasons are in [DESIGN.md](DESIGN.md)):
   reproduced.
 - **Swarm rows depend on the seed** (the tables show seed 0). Over seeds 0-4, Case 1
   without disturbance, mean +- std: paper-faithful APSO x 0.66 +- 0.02 m, theta
-  0.068 +- 0.008 rad; improved x 0.116 +- 0.003 m, theta 0.010 +- 0.003 rad. A change at
+  0.068 +- 0.008 rad; improved x 0.119 +- 0.004 m, theta 0.009 +- 0.003 rad. A change at
   the level of floating-point rounding inside the swarm moves these rows by as much.
 - **PD-PD** has the largest pitch error in Case 1 (uncompensated Munk moment).
 - The paper's numbers cannot be matched one to one: its ODE set-up, buoyancy centre and

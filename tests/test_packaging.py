@@ -255,3 +255,28 @@ def test_input_watchdog_timer_on_ros_time(sim_time):
     assert went_stale and went_stale[0] > stamp + 50_000_000
     if sim_time:                                  # the first /clock step past the deadline
         assert went_stale[0] == stamp + 51_000_000
+
+
+def test_stamped_answers_resend_reject_and_drop_late():
+    """One answer per stamp: a repeated stamp gets the same messages again (lockstep
+    re-send), an older stamp is rejected by name, a late sample is dropped as missing."""
+    import types
+
+    from auv_msgs_py.node_runtime import RejectionLog, StampedAnswers
+
+    errors, sent = [], []
+    log = RejectionLog(types.SimpleNamespace(error=errors.append))
+    pub = types.SimpleNamespace(publish=sent.append)
+    fresh = {10: True, 20: True, 30: False}
+    watch = types.SimpleNamespace(fresh=lambda ns: fresh[ns])
+    answers = StampedAnswers(log, 'sample', watch)
+    assert answers.admit(10)
+    answers.send((pub, 'a10'), (pub, 'b10'))
+    assert sent == ['a10', 'b10']
+    assert not answers.admit(10) and sent == ['a10', 'b10', 'a10', 'b10']   # re-send
+    assert answers.admit(20)
+    answers.send((pub, 'a20'),)
+    assert not answers.admit(15) and len(errors) == 1
+    assert 'rejected sample: stamp went backwards (15 ns after 20 ns)' in errors[0]
+    assert not answers.admit(30) and answers.last_ns == 30                  # late: missing
+    assert not answers.admit(30) and sent[-1] == 'a20' and len(sent) == 5   # nothing re-sent

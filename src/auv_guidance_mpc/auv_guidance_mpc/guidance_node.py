@@ -32,7 +32,13 @@ from std_msgs.msg import Float64MultiArray
 from auv_guidance_mpc.core import GuidanceCore, STATUS_FIELDS
 from auv_guidance_mpc.node_config import PARAMS, settings_from_params
 from auv_msgs_py import conversions as cv
-from auv_msgs_py.node_runtime import InputWatchdog, RejectionLog, run_node, StartupError
+from auv_msgs_py.node_runtime import (
+    InputWatchdog,
+    RejectionLog,
+    run_node,
+    StampedAnswers,
+    StartupError,
+)
 from auv_msgs_py.params import declare, values
 from auv_msgs_py.qos import qos_for
 
@@ -50,8 +56,6 @@ class GuidanceNode(Node):
         except (TypeError, ValueError) as exc:
             raise StartupError(f'guidance: {exc}') from None
         self.cfg = cfg
-        self.last_ns: int | None = None           # stamp of the last sample answered
-        self.last_answer: tuple = ()              # its messages, re-sent on a repeated stamp
         self.pub_cmd = self.create_publisher(TwistStamped, '/auv/cmd_vel',
                                              qos_for('/auv/cmd_vel'))
         self.pub_ref = self.create_publisher(Odometry, '/auv/guidance/reference',
@@ -62,6 +66,7 @@ class GuidanceNode(Node):
                                  qos_for('/auv/odometry'))
         self.odom_watch = InputWatchdog(self, cfg['odom_timeout'], 'odometry',
                                         'zero velocity command', self.publish_safe)
+        self.answers = StampedAnswers(self.rejections, 'odometry', self.odom_watch)
         self.add_on_set_parameters_callback(self.on_set_parameters)
         self.get_logger().info(f"guidance ready: method={cfg['method']} "
                                f"profile={cfg['profile']} Ts={cfg['Ts']} s "
@@ -82,17 +87,7 @@ class GuidanceNode(Node):
         except cv.MessageError as exc:
             self.rejections.reject('odometry', exc)
             return
-        if self.last_ns is not None and ns <= self.last_ns:
-            if ns < self.last_ns:
-                self.rejections.reject('odometry', cv.MessageError(
-                    f'stamp went backwards ({ns} ns after {self.last_ns} ns)'))
-            else:                                   # a lockstep re-send: answer it again
-                for pub, out_msg in self.last_answer:
-                    pub.publish(out_msg)
-            return
-        self.last_ns = ns
-        if not self.odom_watch.fresh(ns):
-            self.last_answer = ()                   # too old to act on: as if missing
+        if not self.answers.admit(ns):
             return
         try:
             out = self.core.update(ns, eta, nu)
@@ -100,13 +95,11 @@ class GuidanceNode(Node):
             self.rejections.reject('sample (zero command)', exc)
             self.publish_safe(ns, success=0.0)
             return
-        self.last_answer = (
+        self.answers.send(
             (self.pub_cmd, cv.twist_to_msg(ns, out.v_cmd)),
             (self.pub_ref, cv.odometry_to_msg(ns, out.eta_ref, out.eta_dot_ref,
                                               child_frame_id='reference')),
             (self.pub_status, cv.status_to_msg(out.status)))
-        for pub, out_msg in self.last_answer:
-            pub.publish(out_msg)
 
     def publish_safe(self, ns: int, success: float = 1.0) -> None:
         """Zero velocity command (the documented safe output) with a status saying why."""

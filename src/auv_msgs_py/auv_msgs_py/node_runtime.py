@@ -24,7 +24,7 @@ import re
 import sys
 
 __all__ = ['run_node', 'StartupError', 'RunFinished', 'RejectionLog', 'Freshness', 'Staleness',
-           'InputWatchdog', 'REALTIME_PRIORITY_ENV']
+           'InputWatchdog', 'StampedAnswers', 'REALTIME_PRIORITY_ENV']
 
 #: Environment variable: ``SCHED_FIFO`` priority of the node's process (unset or 0: normal).
 REALTIME_PRIORITY_ENV = 'AUV_REALTIME_PRIORITY'
@@ -286,3 +286,52 @@ class InputWatchdog:
             self._arm(now)                   # woke before the deadline: wait for it again
         else:
             self._timer.cancel()
+
+
+class StampedAnswers:
+    """One answer per stamp, for the nodes that answer every odometry sample (guidance,
+    velocity controller).
+
+    :meth:`admit` decides whether the sample stamped ``ns`` is computed: a stamp older than
+    the last one is rejected by name; a repeated stamp (a lockstep re-send) gets the messages
+    of the last answer again; a sample too old for ``watch`` counts as missing. :meth:`send`
+    publishes an answer and keeps it for re-sends.
+
+    Parameters
+    ----------
+    rejections : RejectionLog
+        Where a stamp going backwards is reported (as ``rejected <what>: ...``).
+    what : str
+        The input, for the log (``'odometry'``, ``'sample'``).
+    watch : InputWatchdog
+        The staleness of the input.
+    """
+
+    def __init__(self, rejections: RejectionLog, what: str, watch: InputWatchdog) -> None:
+        self._rejections, self._what, self._watch = rejections, what, watch
+        self.last_ns: int | None = None          # stamp of the last sample admitted
+        self._answer: tuple = ()                 # (publisher, message) pairs sent for it
+
+    def admit(self, ns: int) -> bool:
+        """True when the sample stamped ``ns`` [ns] is new and fresh: compute and send it."""
+        from auv_msgs_py.conversions import MessageError
+
+        if self.last_ns is not None and ns <= self.last_ns:
+            if ns < self.last_ns:
+                self._rejections.reject(self._what, MessageError(
+                    f'stamp went backwards ({ns} ns after {self.last_ns} ns)'))
+            else:                                # a lockstep re-send: answer it again
+                for pub, msg in self._answer:
+                    pub.publish(msg)
+            return False
+        self.last_ns = ns
+        if not self._watch.fresh(ns):
+            self._answer = ()                    # too old to act on: as if missing
+            return False
+        return True
+
+    def send(self, *answer) -> None:
+        """Publish ``(publisher, message)`` pairs and keep them for a re-send of the stamp."""
+        self._answer = answer
+        for pub, msg in answer:
+            pub.publish(msg)

@@ -35,7 +35,13 @@ from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
 from auv_msgs_py import conversions as cv
-from auv_msgs_py.node_runtime import InputWatchdog, RejectionLog, run_node, StartupError
+from auv_msgs_py.node_runtime import (
+    InputWatchdog,
+    RejectionLog,
+    run_node,
+    StampedAnswers,
+    StartupError,
+)
 from auv_msgs_py.params import declare, values
 from auv_msgs_py.qos import qos_for
 from auv_msgs_py.shared import default_config_path
@@ -62,8 +68,6 @@ class VelocityControllerNode(Node):
         self.cfg = cfg
         self.odom: dict[int, tuple] = {}
         self.cmd: dict[int, np.ndarray] = {}
-        self.last_ns: int | None = None
-        self.last_answer: tuple = ()             # messages of the last sample, for re-sends
         self.pending = None                      # validated settings to swap in
         self.pub_wrench = self.create_publisher(WrenchStamped, '/auv/wrench_cmd',
                                                 qos_for('/auv/wrench_cmd'))
@@ -76,6 +80,7 @@ class VelocityControllerNode(Node):
                                  qos_for('/auv/cmd_vel'))
         self.input_watch = InputWatchdog(self, cfg['input_timeout'], 'command/odometry',
                                          'zero wrench', self.publish_safe)
+        self.answers = StampedAnswers(self.rejections, 'sample', self.input_watch)
         self.add_on_set_parameters_callback(self.on_set_parameters)
         self.get_logger().info(f"velocity controller ready: law={cfg['law']} "
                                f"rbf={cfg['rbf.enabled']} vehicle={self.vehicle_file}")
@@ -128,17 +133,7 @@ class VelocityControllerNode(Node):
         for store in (self.odom, self.cmd):
             for old in [k for k in store if k < ns]:
                 store.pop(old)
-        if self.last_ns is not None and ns <= self.last_ns:
-            if ns < self.last_ns:
-                self.rejections.reject('sample', cv.MessageError(
-                    f'stamp went backwards ({ns} ns after {self.last_ns} ns)'))
-            else:                                   # a lockstep re-send: answer it again
-                for pub, out_msg in self.last_answer:
-                    pub.publish(out_msg)
-            return
-        self.last_ns = ns
-        if not self.input_watch.fresh(ns):
-            self.last_answer = ()                   # too old to act on: as if missing
+        if not self.answers.admit(ns):
             return
         if self.pending is not None:
             self.core.retune(self.pending)
@@ -150,10 +145,8 @@ class VelocityControllerNode(Node):
             self.rejections.reject('sample (zero wrench)', exc)
             self.publish_safe(ns)
             return
-        self.last_answer = ((self.pub_wrench, cv.wrench_to_msg(ns, tau)),
-                            (self.pub_status, cv.status_to_msg(status)))
-        for pub, out_msg in self.last_answer:
-            pub.publish(out_msg)
+        self.answers.send((self.pub_wrench, cv.wrench_to_msg(ns, tau)),
+                          (self.pub_status, cv.status_to_msg(status)))
 
     def publish_safe(self, ns: int) -> None:
         """Zero wrench (the documented safe output) and a status saying why."""

@@ -50,12 +50,6 @@ def improved(nominal=NOMINAL, loop=LOOP, rbf=RBF):
     return NtsmcController(loop, nominal, rbf)
 
 
-def zone_edge(loop=LOOP, dt=H):
-    """``e0`` of the linear zone per DOF (ntsmc.NtsmcConfig.linear_zone)."""
-    c = np.array(loop.delta) / loop.ratio
-    return (loop.linear_zone / (dt * c)) ** (-1.0 / (loop.ratio - 1.0))
-
-
 # -- nominal model, velocity steps ----------------------------------------------------------------
 #: Step (from rest) and measured time after which |e_j| <= 1e-3 |step_j| for good [s].
 STEPS = {
@@ -96,7 +90,7 @@ def test_finite_time_reaching_of_the_linear_zone(dof, size):
     an exponential at its own initial decay rate ``lambda_0 = -ln(e_1/e_0)/h``."""
     step = np.zeros(5)
     step[dof] = size
-    e0 = zone_edge()[dof]
+    e0 = improved().zone_edge(H)[dof]      # checked in tests/test_velocity_linear_zone.py
     nt = closed_loop(improved(), step, 3.0)
     smc = closed_loop(SmcController(SmcConfig(), NOMINAL), step, 12.0)
     c = LOOP.delta[dof] / LOOP.ratio
@@ -129,14 +123,12 @@ def test_steady_error_with_the_compensator_a_fifth_of_without():
                         nu0=V_CRUISE)
     comp = closed_loop(improved(loop=loop), V_CRUISE, 30.0, tau_d=TAU_D, nu0=V_CRUISE)
     late = plain['t'] >= 20.0
-    c = np.array(loop.delta) / loop.ratio
-    slope = zone_edge(loop) ** (1.0 - loop.ratio)
-    gain = c * slope                                # = linear_zone / h = 50 1/s
+    gain = loop.linear_zone / H                     # c k of the zone: 50 1/s
     for j in (0, 4):
         mean_plain = plain['e'][late, j].mean()
         # Balance of the closed loop inside the zone: c k e = tau_d / M_hat (the K and kappa
         # terms act on s = delta^-1 sig(e)^(5/3), ~1e-5 of e here, and are left out).
-        assert_allclose(mean_plain, TAU_D[j] / NOMINAL.m_diag[j] / gain[j], rtol=0.02)
+        assert_allclose(mean_plain, TAU_D[j] / NOMINAL.m_diag[j] / gain, rtol=0.02)
         assert abs(comp['e'][late, j].mean()) <= 0.2 * abs(mean_plain)
 
 

@@ -240,8 +240,8 @@ def node_parameters(scenario: Scenario, controller: Controller,
         for key in ('prediction', 'Ts', 'compute_gap', 'feedforward', 'gamma_x'):
             if key in guid:
                 g[key] = guid.pop(key)
-    for key in ('pitch_max', 'pitch_rate_gain', 'munk_max'):   # the envelope, any method
-        if key in guid:
+    for key in ('pitch_max', 'pitch_rate_gain', 'munk_max', 'munk_relief', 'heading_max'):
+        if key in guid:                                          # the envelope, any method
             g[f'envelope.{key}'] = float(guid.pop(key))
     if traj['kind'] == 'waypoints':
         g['trajectory.times'] = [float(t) for t in traj['times']]

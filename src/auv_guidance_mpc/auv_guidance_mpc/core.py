@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from auv_dynamics.kinematics import jacobian, jacobian_inverse
+from auv_dynamics.kinematics import jacobian, jacobian_inverse, ssa
 
 from .envelope import PitchEnvelope
 from .mpc import MpcGuidance, profile_config, PROFILES
@@ -81,6 +81,11 @@ class GuidanceSettings:
         Barrier gain of the envelope [1/s], > 0.
     munk_max : float
         Envelope bound of ``|u w|`` and ``|u v|`` [m^2/s^2], 0 = none.
+    munk_relief : float
+        Pitch relief of the envelope's Munk bound, a fraction in [0, 1), 0 = off
+        (:class:`~auv_guidance_mpc.envelope.PitchEnvelope` ``uw_relief``).
+    heading_max : float
+        Envelope heading barrier: largest heading error [rad] in [0, pi), 0 = off.
     """
 
     method: str = 'mpc'
@@ -93,12 +98,15 @@ class GuidanceSettings:
     pitch_max: float = 0.0
     pitch_rate_gain: float = 1.0
     munk_max: float = 0.5
+    munk_relief: float = 0.0
+    heading_max: float = 0.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.feedforward, bool):
             raise ValueError(f'feedforward: expected a bool, got {self.feedforward!r}')
         if self.pitch_max != 0.0:        # validated here, not at the first odometry sample
-            PitchEnvelope(self.pitch_max, self.pitch_rate_gain, uw_max=self.munk_max)
+            PitchEnvelope(self.pitch_max, self.pitch_rate_gain, uw_max=self.munk_max,
+                          uw_relief=self.munk_relief, psi_max=self.heading_max)
         if self.method not in ('mpc', 'pd'):
             raise ValueError(f"method: expected 'mpc' or 'pd', got {self.method!r}")
         if self.method == 'mpc' and self.profile not in PROFILES:
@@ -157,7 +165,9 @@ class GuidanceCore:
             v_max = mpc_cfg.v_max if self.mpc is not None else PitchEnvelope().v_max
             self.envelope = PitchEnvelope(float(settings.pitch_max),
                                           float(settings.pitch_rate_gain), v_max,
-                                          float(settings.munk_max))
+                                          float(settings.munk_max),
+                                          float(settings.munk_relief),
+                                          float(settings.heading_max))
         self.feedforward = bool(settings.feedforward) and self.mpc is not None
         self.reset()
 
@@ -279,5 +289,6 @@ class GuidanceCore:
             if np.any(d_rate):
                 v_cmd = v_cmd + jacobian_inverse(eta) @ d_rate
         if self.envelope is not None:
-            v_cmd = self.envelope.apply(v_cmd, float(eta[3]))
+            v_cmd = self.envelope.apply(v_cmd, float(eta[3]), float(ssa(eta[4] - eta_ref[4])),
+                                        float(eta_dot_ref[4]))
         return GuidanceOutput(v_cmd, eta_ref, eta_dot_ref, status)

@@ -15,6 +15,18 @@ envelope acts on the command that leaves the guidance node, with the *measured* 
   authority no velocity law can hold the attitude, which is how the vehicle pitched to
   -80 deg from a far start (115 N m per m^2/s^2 on the Table 1 vehicle against a 100 N m
   moment box, shared by the heave thrusters with the heave force);
+* pitch relief (``uw_relief`` = f > 0): as the measured ``|theta|`` nears the bound the Munk
+  bound shrinks linearly, from ``uw_max`` at ``(1 - f) theta_max`` to 0 at
+  ``(1 + f) theta_max``. The bound acts on the commanded *ground* velocity while the Munk
+  moment grows with the velocity relative to the water: in a strong current the product the
+  vehicle feels can be twice the commanded one, and a pitch near the bound is the measured
+  evidence of it;
+* heading barrier (``psi_max`` > 0): ``r_cmd`` is limited to
+  ``[r_ref - k (psi_max + e), r_ref + k (psi_max - e)]`` with ``e = ssa(psi - psi_ref)`` and
+  ``r_ref = psi_dot_ref cos(theta)``, so the heading stays within ``psi_max`` of the
+  reference and one outside it is turned back. Without it, a position-weighted MPC far from
+  the path in a strong current turns the vehicle to pursue the path with its surge thruster
+  and can end up tracking it backwards;
 * velocity box: every component within ``[-v_max, v_max]`` (also after a feed-forward).
 
 Pure numpy; the guidance core calls :meth:`PitchEnvelope.apply` on every published command.
@@ -46,12 +58,20 @@ class PitchEnvelope:
         Velocity box ``|v_i| <= v_max_i`` [m/s, rad/s], > 0.
     uw_max : float
         Bound of ``|u w|`` and ``|u v|`` [m^2/s^2], >= 0 (0 = no bound).
+    uw_relief : float
+        Pitch relief of the Munk bound, in [0, 1) (0 = off): the bound shrinks linearly from
+        ``uw_max`` at ``|theta| = (1 - uw_relief) theta_max`` to 0 at
+        ``(1 + uw_relief) theta_max``.
+    psi_max : float
+        Heading barrier: largest ``|ssa(psi - psi_ref)|`` [rad], in [0, pi) (0 = off).
     """
 
     theta_max: float = math.radians(30.0)
     rate_gain: float = 1.0
     v_max: tuple[float, ...] = (2.0, 2.0, 2.0, 0.5, 0.5)
     uw_max: float = 0.5
+    uw_relief: float = 0.0
+    psi_max: float = 0.0
 
     def __post_init__(self) -> None:
         th = self.theta_max
@@ -67,9 +87,28 @@ class PitchEnvelope:
         m = self.uw_max
         if not (isinstance(m, (int, float)) and math.isfinite(m) and m >= 0.0):
             raise ValueError(f'uw_max: expected a finite bound >= 0 m^2/s^2, got {m!r}')
+        rel = self.uw_relief
+        if not (isinstance(rel, (int, float)) and 0.0 <= rel < 1.0):
+            raise ValueError(f'uw_relief: expected a fraction in [0, 1), got {rel!r}')
+        p = self.psi_max
+        if not (isinstance(p, (int, float)) and 0.0 <= p < math.pi):
+            raise ValueError(f'psi_max: expected a heading bound in [0, pi) rad, got {p!r}')
 
-    def apply(self, v_cmd: ArrayLike, theta: float) -> NDArray[np.float64]:
-        """``v_cmd`` [m/s, rad/s] limited by the box and the pitch barrier at ``theta`` [rad].
+    def apply(self, v_cmd: ArrayLike, theta: float, psi_error: float = 0.0,
+              psi_dot_ref: float = 0.0) -> NDArray[np.float64]:
+        """``v_cmd`` [m/s, rad/s] limited by the box and the barriers.
+
+        Parameters
+        ----------
+        v_cmd : array_like, shape (5,)
+            Body velocity command ``[u, v, w, q, r]`` [m/s, rad/s].
+        theta : float
+            Measured pitch [rad].
+        psi_error : float
+            Measured heading minus the reference's, wrapped to [-pi, pi) [rad] (read only
+            with ``psi_max`` > 0).
+        psi_dot_ref : float
+            Rate of the reference heading [rad/s] (idem).
 
         Raises
         ------
@@ -83,10 +122,26 @@ class PitchEnvelope:
             raise ValueError(f'theta: expected a finite pitch [rad], got {theta!r}')
         vmax = np.asarray(self.v_max)
         out = np.clip(v, -vmax, vmax)
+        uw_max = self.uw_max
+        if self.uw_relief > 0.0:
+            start = (1.0 - self.uw_relief) * self.theta_max
+            if abs(theta) > start:
+                uw_max *= max(0.0, 1.0 - (abs(theta) - start) / (2.0 * self.uw_relief
+                                                                   * self.theta_max))
         if self.uw_max > 0.0:
             prod = abs(out[0]) * max(abs(out[1]), abs(out[2]))
-            if prod > self.uw_max:
-                out[:3] *= math.sqrt(self.uw_max / prod)
+            if prod > uw_max:
+                out[:3] *= math.sqrt(uw_max / prod) if uw_max > 0.0 else 0.0
+        if self.psi_max > 0.0:
+            if not (math.isfinite(psi_error) and math.isfinite(psi_dot_ref)):
+                raise ValueError(f'psi_error, psi_dot_ref: expected finite values, got '
+                                 f'{psi_error!r}, {psi_dot_ref!r}')
+            bound = self.psi_max
+            r_ref = psi_dot_ref * math.cos(theta)
+            r_hi = r_ref + self.rate_gain * (bound - psi_error)
+            r_lo = r_ref - self.rate_gain * (bound + psi_error)
+            out[4] = min(max(out[4], r_lo), r_hi, vmax[4])
+            out[4] = max(out[4], -vmax[4])
         q_hi = self.rate_gain * (self.theta_max - theta)
         q_lo = -self.rate_gain * (self.theta_max + theta)
         out[3] = min(max(out[3], q_lo), q_hi)

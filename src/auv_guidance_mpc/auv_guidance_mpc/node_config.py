@@ -64,6 +64,11 @@ PARAMS = (
               read_only=True),
     ParamSpec('envelope.munk_max', 0.5, 'envelope bound of |u w| and |u v| (Munk moments), '
               '0 = none [m^2/s^2]', (0.0, 100.0), read_only=True),
+    ParamSpec('envelope.munk_relief', 0.25, 'envelope pitch relief f: the Munk bound shrinks '
+              'linearly from munk_max at |pitch| = (1 - f) pitch_max to 0 at (1 + f) '
+              'pitch_max, 0 = off [-]', (0.0, 0.95), read_only=True),
+    ParamSpec('envelope.heading_max', 0.7854, 'envelope heading barrier: largest heading '
+              'error from the reference, 0 = off [rad]', (0.0, 3.14), read_only=True),
 )
 
 
@@ -89,4 +94,6 @@ def settings_from_params(cfg: dict) -> GuidanceSettings:
                             feedforward=bool(cfg['feedforward']),
                             pitch_max=float(cfg['envelope.pitch_max']),
                             pitch_rate_gain=float(cfg['envelope.pitch_rate_gain']),
-                            munk_max=float(cfg['envelope.munk_max']))
+                            munk_max=float(cfg['envelope.munk_max']),
+                            munk_relief=float(cfg['envelope.munk_relief']),
+                            heading_max=float(cfg['envelope.heading_max']))

@@ -20,8 +20,8 @@ from auv_msgs_py.shared import repo_root
 from auv_velocity_ntsmc.node_config import DOFS
 
 __all__ = ['Scenario', 'Controller', 'load_scenario', 'load_controller', 'list_scenarios',
-           'list_controllers', 'node_parameters', 'config_dir', 'PAPER_SCENARIOS',
-           'PAPER_CONTROLLERS']
+           'list_controllers', 'node_parameters', 'check_specs', 'config_dir',
+           'PAPER_SCENARIOS', 'PAPER_CONTROLLERS']
 
 PAPER_SCENARIOS = ('case1_none', 'case1_random', 'case1_wave',
                    'case2_none', 'case2_random', 'case2_wave')
@@ -175,7 +175,7 @@ def load_scenario(name_or_path: str) -> Scenario:
                               err.get('damping_scale', 1.0), 0.1, 10.0),
         vehicle=_vehicle_file(src, data.get('vehicle', 'vehicle.yaml')),
         source=src, description=str(data.get('description', '')))
-    _check_specs(scenario)
+    check_specs(scenario)
     return scenario
 
 
@@ -190,8 +190,9 @@ def _vehicle_file(src: str, name: Any) -> str:
     return str(path)
 
 
-def _check_specs(scenario: Scenario) -> None:
-    """Build the trajectory and disturbance once so that a bad spec fails at load time."""
+def check_specs(scenario: Scenario) -> None:
+    """Build the trajectory and disturbance of ``scenario`` once, so that a bad spec fails at
+    load time (ConfigError naming the key); also used by the sweep files' validation."""
     from auv_dynamics.disturbance import make_disturbance
     from auv_guidance_mpc.trajectories import make_trajectory
 

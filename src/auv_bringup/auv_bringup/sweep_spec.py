@@ -337,9 +337,9 @@ def resolve_point(scenario_name: str, controller_name: str, seed: int,
         if node in NODE_PARAMS:
             overrides.setdefault(node, {})[name] = value
     try:
-        from auv_bringup.scenario import _check_specs
+        from auv_bringup.scenario import check_specs
 
-        _check_specs(scenario)
+        check_specs(scenario)
         params = node_parameters(scenario, controller)
     except ConfigError as exc:
         raise ConfigError(f'{src}: {scenario_name} / {controller_name}: {exc}') from None

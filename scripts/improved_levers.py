@@ -1,8 +1,12 @@
 #!/usr/bin/env python3
 """Measure the levers of the improved combination (docs/DESIGN.md, issue 14).
 
-Usage: python scripts/improved_levers.py [--scenario case2_none] [--seed 0] [--jobs 2]
+Usage: python scripts/improved_levers.py [--scenario case2_none ...] [--seed 0] [--jobs 2]
        [--only NAME ...]
+
+The envelope levers (heading barrier, pitch relief) were measured on the robustness
+scenarios: ``--scenario robust_current_head robust_current_varying robust_far_reversed
+robust_far_diagonal --only`` with the variants whose names start with ``envelope:``.
 
 Each variant is ``mpc_apso_ntsmc_improved`` (or the exact-QP combination) of
 config/controllers.yaml with some guidance settings replaced: node parameters (``Ts``,
@@ -44,6 +48,19 @@ VARIANTS = {
                                            {'pitch_max': 0.0, 'munk_max': 0.0}, {}, {}),
     'final + feed-forward': ('mpc_apso_ntsmc_improved', {'feedforward': True}, {}, {}),
     'final (config/controllers.yaml)': ('mpc_apso_ntsmc_improved', FINAL, {}, {}),
+    'envelope: no heading barrier, no relief': ('mpc_apso_ntsmc_improved',
+                                                {'heading_max': 0.0, 'munk_relief': 0.0}, {},
+                                                {}),
+    'envelope: heading barrier 45 deg only': ('mpc_apso_ntsmc_improved', {'munk_relief': 0.0},
+                                              {}, {}),
+    'envelope: relief 0.25 only': ('mpc_apso_ntsmc_improved', {'heading_max': 0.0}, {}, {}),
+    'envelope: relief 0.5': ('mpc_apso_ntsmc_improved', {'munk_relief': 0.5}, {}, {}),
+    'envelope: relief 0.1': ('mpc_apso_ntsmc_improved', {'munk_relief': 0.1}, {}, {}),
+    'envelope: heading barrier 30 deg': ('mpc_apso_ntsmc_improved', {'heading_max': 0.5236},
+                                         {}, {}),
+    'envelope: heading barrier 60 deg': ('mpc_apso_ntsmc_improved', {'heading_max': 1.0472},
+                                         {}, {}),
+    'envelope: final': ('mpc_apso_ntsmc_improved', FINAL, {}, {}),
 }
 
 
@@ -80,14 +97,15 @@ def run_variant(job):
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--scenario', default='case2_none')
+    parser.add_argument('--scenario', nargs='+', default=['case2_none'])
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--jobs', type=int, default=2)
     parser.add_argument('--only', nargs='*', default=None, choices=list(VARIANTS))
     args = parser.parse_args()
     names = args.only or list(VARIANTS)
     with Pool(args.jobs, maxtasksperchild=1) as pool:     # fresh process: no patch leaks
-        for res in pool.imap(run_variant, [(n, args.scenario, args.seed) for n in names]):
+        jobs = [(n, sc, args.seed) for sc in args.scenario for n in names]
+        for res in pool.imap(run_variant, jobs):
             print(json.dumps(res), flush=True)
     return 0
 

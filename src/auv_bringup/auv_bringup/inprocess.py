@@ -4,7 +4,9 @@ Each step does exactly what the lockstep graph does, in the same order and throu
 message conversions (the odometry a controller sees went through a quaternion, as on the
 bus), so a scenario gives the same numbers in both modes (tested to 1e-9):
 
-1. the plant state at ``t_n`` becomes an ``Odometry`` message and is read back;
+1. the plant state at ``t_n`` goes through the numbers of an ``Odometry`` message and is read
+   back as a node reads it (:func:`auv_msgs_py.conversions.odometry_roundtrip`: the same
+   formulas as the message conversion, without building the message object);
 2. the disturbance model is sampled at ``t_n``;
 3. :class:`~auv_guidance_mpc.core.GuidanceCore` answers the odometry;
 4. :class:`~auv_velocity_ntsmc.core.VelocityCore` answers (command, odometry);
@@ -153,11 +155,12 @@ def run_inprocess(params: dict[str, dict[str, Any]], bag: str | pathlib.Path | N
     try:
         for n in range(steps + 1):
             ns = n * dt_ns
-            state = plant.state
+            if n == 0:
+                state = plant.state     # later steps: the state plant.step returned
             record('/clock', ns, cv.clock_msg, ns)
-            odom = cv.odometry_to_msg(ns, state.eta, state.nu)
-            record('/auv/odometry', ns, lambda m: m, odom)
-            _, eta, nu = cv.odometry_from_msg(odom)
+            record('/auv/odometry', ns, cv.odometry_to_msg, ns, state.eta, state.nu)
+            nav = cv.odometry_roundtrip(ns, state.eta, state.nu)   # what the nodes read
+            eta, nu = nav.eta, nav.nu
             t_log.append(ns * 1e-9)
             eta_log.append(eta)
             nu_log.append(nu)
@@ -181,10 +184,10 @@ def run_inprocess(params: dict[str, dict[str, Any]], bag: str | pathlib.Path | N
             if n == steps:       # the graph answers the last state too; the plant stops
                 break
             try:
-                applied = np.clip(thrust, t_lo, t_hi)
+                applied = np.minimum(np.maximum(thrust, t_lo), t_hi)   # np.clip's values
                 if table is not None:                # optional: the thrusters' real limits
                     applied = through_table(table, applied)
-                plant.step(B @ applied, sample.current_ned, sample.wrench)
+                state = plant.step(B @ applied, sample.current_ned, sample.wrench)
             except (PitchLimitExceeded, FloatingPointError) as exc:
                 lost = f'simulation lost: {exc}'       # as the plant node ends its run
                 break

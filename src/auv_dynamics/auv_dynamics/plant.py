@@ -124,7 +124,7 @@ class Plant:
         arr = np.array(value, dtype=float)
         if arr.shape != (n,):
             raise ValueError(f'{name}: expected shape ({n},), got {arr.shape}')
-        if not np.isfinite(arr).all():
+        if not all(map(math.isfinite, arr.tolist())):   # numpy's reduction: 10x slower
             raise ValueError(f'{name}: entries must be finite, got {arr.tolist()}')
         return arr
 
@@ -248,7 +248,7 @@ class Plant:
         return rk4_kernel(self.model._coef, x, total, cur, span / self.substeps, self.substeps)
 
     def _check(self, x: NDArray[np.float64]) -> None:
-        if not np.isfinite(x).all():
+        if not all(map(math.isfinite, x.tolist())):
             raise FloatingPointError(f'plant state became non-finite at t = {self._t:.3f} s')
         if abs(x[3]) > THETA_ABORT:
             raise PitchLimitExceeded(

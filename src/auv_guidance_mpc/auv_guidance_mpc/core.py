@@ -253,12 +253,11 @@ class GuidanceCore:
         reference = self.active_reference
         assert self._t0_ns is not None               # set by observe()
         t = (ns - self._t0_ns) * 1e-9              # reference time [s]
-        eta_ref = np.asarray(reference.eta(t), dtype=float)
-        eta_dot_ref = np.asarray(reference.eta_dot(t), dtype=float)
+        eta_ref, eta_dot_ref = reference.eta_and_rate(t)
         status = dict(self._last_status)
         status.update(stamp=ns * 1e-9, solved=0.0, stale=0.0)
         if self.pd is not None:
-            self._held = self.pd.step(t, eta, nu, reference)
+            self._held = self.pd.command(eta, nu, eta_ref, eta_dot_ref)
             status.update(solved=1.0, success=1.0)
         elif self._last_solve_ns is None or ns - self._last_solve_ns >= self.period_ns:
             assert self.mpc is not None                # no PD outer loop: the MPC exists

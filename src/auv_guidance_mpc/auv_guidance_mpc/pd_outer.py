@@ -70,6 +70,7 @@ class PdOuterLoop:
         self._kp = np.asarray(config.K_P)
         self._kd = np.asarray(config.K_D)
         self._vmax = np.asarray(config.v_max)
+        self._vmin = -self._vmax
 
     def reset(self) -> None:
         """No internal state (kept for the common controller interface)."""
@@ -95,14 +96,26 @@ class PdOuterLoop:
         """
         if not (isinstance(t, (int, float, np.integer, np.floating)) and math.isfinite(t)):
             raise ValueError(f't: expected a finite time [s], got {t!r}')
+        if not callable(getattr(reference, 'eta_dot', None)):
+            raise ValueError('reference: expected a Trajectory with eta(t) and eta_dot(t)')
+        if isinstance(reference, Trajectory):
+            eta_d, eta_dot_d = reference.eta_and_rate(float(t))
+        else:
+            eta_d, eta_dot_d = reference.eta(float(t)), reference.eta_dot(float(t))
+        return self.command(eta, nu, eta_d, eta_dot_d)
+
+    def command(self, eta: ArrayLike, nu: ArrayLike, eta_d: NDArray[np.float64],
+                eta_dot_d: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The law of spec 8.1 for the reference ``eta_d``, ``eta_dot_d`` (5,) at the sample
+        time (what :meth:`step` evaluates; :class:`~auv_guidance_mpc.core.GuidanceCore`
+        passes the values it has already evaluated). Arguments as :meth:`step`.
+        """
         eta = as_vector('eta', eta, 5)
         nu = as_vector('nu', nu, 5)
         if abs(eta[3]) >= 0.5 * math.pi:
             raise ValueError(f'eta: pitch must satisfy |theta| < pi/2, got {eta[3]}')
-        if not callable(getattr(reference, 'eta_dot', None)):
-            raise ValueError('reference: expected a Trajectory with eta(t) and eta_dot(t)')
-        err = reference.eta(float(t)) - eta
+        err = eta_d - eta
         err[4] = ssa(err[4])
-        err_dot = reference.eta_dot(float(t)) - jacobian(eta) @ nu
+        err_dot = eta_dot_d - jacobian(eta) @ nu
         v_d = jacobian_inverse(eta) @ (self._kp * err + self._kd * err_dot)
-        return np.clip(v_d, -self._vmax, self._vmax)
+        return np.minimum(np.maximum(v_d, self._vmin), self._vmax)    # np.clip, fewer calls

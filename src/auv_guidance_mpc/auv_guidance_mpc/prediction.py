@@ -44,7 +44,7 @@ def as_vector(name: str, value: Any, n: int) -> NDArray[np.float64]:
         raise ValueError(f'{name}: expected {n} numbers, got {value!r}') from exc
     if arr.shape != (n,):
         raise ValueError(f'{name}: expected shape ({n},), got shape {arr.shape}')
-    if not np.all(np.isfinite(arr)):
+    if not all(map(math.isfinite, arr.ravel().tolist())):   # numpy's reduction: slower
         raise ValueError(f'{name}: all entries must be finite, got {arr.tolist()}')
     return arr
 

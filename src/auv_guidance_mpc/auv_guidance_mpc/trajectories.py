@@ -12,6 +12,7 @@ times (returning shape (N, 5)).
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
+import math
 from typing import Any
 
 import numpy as np
@@ -54,9 +55,33 @@ class Trajectory:
         """Reference acceleration ``d^2 eta_d / dt^2`` [m/s^2, rad/s^2]; shapes as :meth:`eta`."""
         return self._dispatch(self._eta_ddot, t)
 
+    def eta_and_rate(self, t: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``(eta_d(t), eta_dot_d(t))`` for one scalar time [s], shapes (5,): the values of
+        :meth:`eta` and :meth:`eta_dot` bit for bit, from one evaluation (what the loops
+        call at every step).
+
+        Raises
+        ------
+        ValueError
+            ``t`` is not a finite real number.
+        """
+        if not (isinstance(t, (int, float, np.integer, np.floating)) and math.isfinite(t)):
+            raise ValueError('t: times must be finite')
+        eta, rate = self._eta_rate(np.array([t], dtype=float))
+        return eta[0], rate[0]
+
+    def _eta_rate(self, t: NDArray[np.float64]
+                  ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``(_eta(t), _eta_dot(t))``; subclasses share work between the two."""
+        return self._eta(t), self._eta_dot(t)
+
     @staticmethod
     def _dispatch(fun: Callable[[NDArray[np.float64]], NDArray[np.float64]],
                   t: ArrayLike) -> NDArray[np.float64]:
+        if isinstance(t, float | int):      # a Python scalar: the per-step call of the loops
+            if not math.isfinite(t):
+                raise ValueError('t: times must be finite')
+            return fun(np.array([t], dtype=float))[0]
         arr = np.asarray(t, dtype=float)
         if arr.ndim > 1:
             raise ValueError(f't: expected a scalar or shape (N,), got shape {arr.shape}')
@@ -87,17 +112,23 @@ class Case1Helix(Trajectory):
 
     _RATE = np.array([0.0, 0.0, 0.25, 0.002, 0.1])
 
+    def _eta_rate(self, t: NDArray[np.float64]
+                  ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        arg = 0.1 * t
+        sin, cos = np.sin(arg), np.cos(arg)
+        eta = t[:, None] * self._RATE
+        eta[:, 0] = 10.0 * sin
+        eta[:, 1] = 10.0 - 10.0 * cos
+        rate = np.tile(self._RATE, (t.size, 1))
+        rate[:, 0] = cos
+        rate[:, 1] = sin
+        return eta, rate
+
     def _eta(self, t: NDArray[np.float64]) -> NDArray[np.float64]:
-        out = t[:, None] * self._RATE
-        out[:, 0] = 10.0 * np.sin(0.1 * t)
-        out[:, 1] = 10.0 - 10.0 * np.cos(0.1 * t)
-        return out
+        return self._eta_rate(t)[0]
 
     def _eta_dot(self, t: NDArray[np.float64]) -> NDArray[np.float64]:
-        out = np.tile(self._RATE, (t.size, 1))
-        out[:, 0] = np.cos(0.1 * t)
-        out[:, 1] = np.sin(0.1 * t)
-        return out
+        return self._eta_rate(t)[1]
 
     def _eta_ddot(self, t: NDArray[np.float64]) -> NDArray[np.float64]:
         out = np.zeros((t.size, 5))

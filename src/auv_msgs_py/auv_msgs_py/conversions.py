@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+import math
 from typing import Any
 
 from builtin_interfaces.msg import Time
@@ -26,7 +27,8 @@ from auv_msgs_py.navigation import MAX_ROLL  # noqa: F401 (default bound of max_
 
 __all__ = [
     'MessageError', 'stamp_to_ns', 'ns_to_stamp', 'clock_msg', 'Navigation',
-    'odometry_to_msg', 'odometry_from_msg', 'navigation_from_msg', 'twist_to_msg',
+    'odometry_to_msg', 'odometry_from_msg', 'navigation_from_msg', 'navigation_from_values',
+    'odometry_values', 'odometry_roundtrip', 'OdometryValues', 'twist_to_msg',
     'twist_from_msg',
     'wrench_to_msg', 'wrench_from_msg', 'thrust_to_msg', 'thrust_from_msg',
     'status_to_msg', 'status_from_msg', 'current_to_msg', 'current_from_msg',
@@ -79,6 +81,24 @@ def _finite(name: str, values: ArrayLike, n: int) -> NDArray[np.float64]:
     return arr
 
 
+def _finite_values(name: str, values: Sequence[float], n: int) -> list[float]:
+    """:func:`_finite` for a few scalars (message fields), without numpy's per-call cost."""
+    vals = list(map(float, values))
+    if len(vals) != n:
+        raise MessageError(f'{name}: expected {n} values, got shape ({len(vals)},)')
+    if not all(map(math.isfinite, vals)):
+        raise MessageError(f'{name}: contains NaN or Inf: {vals}')
+    return vals
+
+
+def _bounded_values(name: str, values: Sequence[float], limit: float, unit: str) -> None:
+    """:func:`_bounded` for a few finite scalars."""
+    worst = max(map(abs, values)) if values else 0.0
+    if worst > limit:
+        raise MessageError(f'{name}: |value| {worst:g} {unit} exceeds the plausible '
+                           f'{limit:g} {unit}')
+
+
 def _check_frame(name: str, got: str, expected: str) -> None:
     if got != expected:
         raise MessageError(f'{name}: frame_id {got!r}, expected {expected!r}')
@@ -99,18 +119,50 @@ def odometry_to_msg(ns: int, eta: ArrayLike, nu: ArrayLike, frame_id: str = WORL
     nu : array_like, shape (5,)
         ``[u, v, w, q, r]`` in ``base_link_frd`` [m/s, rad/s]; roll rate p = 0.
     """
-    eta = np.asarray(eta, dtype=float)
-    nu = np.asarray(nu, dtype=float)
+    position, quaternion, twist = odometry_values(eta, nu)
     msg = Odometry()
     msg.header.stamp = ns_to_stamp(ns)
     msg.header.frame_id = frame_id
     msg.child_frame_id = child_frame_id
     pos = msg.pose.pose.position
-    pos.x, pos.y, pos.z = float(eta[0]), float(eta[1]), float(eta[2])
+    pos.x, pos.y, pos.z = position
     q = msg.pose.pose.orientation
-    q.x, q.y, q.z, q.w = euler_to_quaternion(float(eta[3]), float(eta[4]))
-    _set_twist5(msg.twist.twist, nu)
+    q.x, q.y, q.z, q.w = quaternion
+    t = msg.twist.twist
+    t.linear.x, t.linear.y, t.linear.z = twist[:3]
+    t.angular.x, t.angular.y, t.angular.z = twist[3:]
     return msg
+
+
+#: Position, quaternion ``(x, y, z, w)`` and 6-DOF twist ``[u, v, w, p, q, r]`` of an
+#: odometry message, as Python floats (what the message fields hold).
+OdometryValues = tuple[tuple[float, float, float], tuple[float, float, float, float],
+                       tuple[float, float, float, float, float, float]]
+
+
+def odometry_values(eta: ArrayLike, nu: ArrayLike) -> OdometryValues:
+    """The numbers :func:`odometry_to_msg` puts into a message (the one formula of both the
+    graph's messages and :func:`odometry_roundtrip`): position, the quaternion of
+    ``(theta, psi)`` with roll 0, and the twist with roll rate 0."""
+    e = np.asarray(eta, dtype=float).tolist()
+    n = np.asarray(nu, dtype=float).tolist()
+    return ((e[0], e[1], e[2]), euler_to_quaternion(e[3], e[4]),
+            (n[0], n[1], n[2], 0.0, n[3], n[4]))
+
+
+def odometry_roundtrip(ns: int, eta: ArrayLike, nu: ArrayLike,
+                       max_roll: float = MAX_ROLL) -> Navigation:
+    """What a node reads from the odometry message of ``(eta, nu)`` at ``ns``, without
+    building the message: :func:`odometry_values` then :func:`navigation_from_values`, the
+    same two steps as ``navigation_from_msg(odometry_to_msg(ns, eta, nu))``, bit for bit
+    (the quaternion rounding included). Used by the in-process runner.
+
+    Raises
+    ------
+    MessageError
+        As :func:`navigation_from_msg`.
+    """
+    return navigation_from_values(ns, *odometry_values(eta, nu), max_roll=max_roll)
 
 
 @dataclass(frozen=True)
@@ -159,9 +211,26 @@ def navigation_from_msg(msg: Odometry, frame_id: str = WORLD_FRAME,
     _check_frame('odometry child', msg.child_frame_id, child_frame_id)
     p = msg.pose.pose.position
     q = msg.pose.pose.orientation
-    pos = _bounded('odometry position', _finite('odometry position', (p.x, p.y, p.z), 3),
-                   MAX_POSITION, 'm')
-    quat = _finite('odometry orientation', (q.x, q.y, q.z, q.w), 4)
+    lin, ang = msg.twist.twist.linear, msg.twist.twist.angular
+    return navigation_from_values(stamp_to_ns(msg.header.stamp), (p.x, p.y, p.z),
+                                  (q.x, q.y, q.z, q.w),
+                                  (lin.x, lin.y, lin.z, ang.x, ang.y, ang.z), max_roll)
+
+
+def navigation_from_values(ns: int, position: Sequence[float], quaternion: Sequence[float],
+                           twist: Sequence[float], max_roll: float = MAX_ROLL) -> Navigation:
+    """The checks and the projection of :func:`navigation_from_msg` on the field values of
+    an odometry message (frames already checked): ``position (3,)`` [m], ``quaternion
+    (x, y, z, w)``, body ``twist [u, v, w, p, q, r]`` [m/s, rad/s].
+
+    Raises
+    ------
+    MessageError
+        NaN/Inf, implausible values, an invalid quaternion or ``|roll| > max_roll``.
+    """
+    pos = _finite_values('odometry position', position, 3)
+    _bounded_values('odometry position', pos, MAX_POSITION, 'm')
+    quat = _finite_values('odometry orientation', quaternion, 4)
     try:
         phi, theta, psi = quaternion_to_euler(*quat)
     except ValueError as exc:
@@ -169,10 +238,12 @@ def navigation_from_msg(msg: Odometry, frame_id: str = WORLD_FRAME,
     if abs(phi) > max_roll:
         raise MessageError(f'odometry orientation: roll {phi:.4f} rad beyond the '
                            f'{max_roll:g} rad bound of the 5-DOF model (max_roll)')
-    nu6 = _get_twist6('odometry twist', msg.twist.twist)
+    nu6 = _finite_values('odometry twist', twist, 6)
+    _bounded_values('odometry twist linear', nu6[:3], MAX_SPEED, 'm/s')
+    _bounded_values('odometry twist angular', nu6[3:], MAX_RATE, 'rad/s')
     nu = np.array(level_twist(phi, nu6))
     eta = np.array([pos[0], pos[1], pos[2], theta, psi])
-    return Navigation(stamp_to_ns(msg.header.stamp), eta, nu, float(phi), float(nu6[3]))
+    return Navigation(ns, eta, nu, float(phi), nu6[3])
 
 
 def odometry_from_msg(msg: Odometry, frame_id: str = WORLD_FRAME,

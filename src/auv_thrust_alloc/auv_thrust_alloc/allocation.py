@@ -30,6 +30,7 @@ validates the request in Python first.
 from __future__ import annotations
 
 from dataclasses import dataclass
+import math
 
 from numba import njit
 import numpy as np
@@ -343,7 +344,7 @@ class ThrustAllocator:
         if tau.shape != (_N,):
             raise ValueError(f'tau must have shape ({_N},) [N, N, N, N m, N m], '
                              f'got shape {tau.shape}')
-        if not np.all(np.isfinite(tau)):
+        if not all(map(math.isfinite, tau.tolist())):   # numpy's reduction: 10x slower
             raise ValueError(f'tau must be finite, got {tau.tolist()}')
         cfg = self._config
         thrust, achieved, saturated, scale = allocate_kernel(

@@ -61,7 +61,7 @@ def as_vector(name: str, value: ArrayLike, n: int = N_DOF) -> NDArray[np.float64
         raise ValueError(f'{name}: expected {n} numbers, got {value!r}') from exc
     if arr.shape != (n,):
         raise ValueError(f'{name}: expected shape ({n},), got shape {arr.shape}')
-    if not np.isfinite(arr).all():
+    if not all(map(math.isfinite, arr.tolist())):   # numpy's reduction: 10x slower here
         raise ValueError(f'{name}: entries must be finite, got {arr.tolist()}')
     return arr
 

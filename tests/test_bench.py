@@ -13,14 +13,15 @@ from auv_bringup.bench import evaluate_targets, lockstep_span, main, TARGETS
 #: Keys of issue 7 and of the benchmark brief (dotted paths into bench.json).
 REQUIRED = [f'guidance_step_ms.{s}.{q}' for s in ('apso', 'pso', 'qp') for q in ('median', 'p99')]
 REQUIRED += ['apso_ratio_to_qp', 'apso_gap.median', 'apso_gap.max', 'pso_gap.median',
-             'pso_gap.max', 'velocity_step_us.median', 'velocity_pd_step_us.median',
+             'pso_gap.max', 'improved_gap.median', 'improved_gap_sequence.median',
+             'improved_gap_sequence.max', 'velocity_step_us.median', 'velocity_pd_step_us.median',
              'plant_step_us.median', 'plant_derivative_us.median', 'inprocess_wall_s',
              'inprocess_realtime_factor', 'inprocess_realtime_factor_recording',
              'graph_wall_s', 'graph_realtime_factor', 'graph_to_inprocess_ratio',
              'latency_ms.p50', 'latency_ms.p99', 'odometry_latency_ms.p50',
              'recorder_msgs_per_s', 'bag_writer_msgs_per_s', 'machine.cores',
              'machine.cpu_model', 'git_commit', 'targets']
-GAPS = ('apso_gap', 'pso_gap')  # >= 0 up to the QP tolerance; 0 is allowed
+GAPS = ('apso_gap', 'pso_gap', 'improved_gap')  # >= 0 up to the QP tolerance; 0 is allowed
 
 
 def _get(data, path):
@@ -116,3 +117,4 @@ def test_bench_refuses_to_overwrite_a_result(tmp_path, capsys):
     (tmp_path / 'bench.json').write_text('{}')
     assert main(['--quick', '--out', str(tmp_path)]) == 2
     assert 'holds a benchmark already' in capsys.readouterr().err
+

@@ -9,6 +9,10 @@ Measured (keys of ``OUT/bench.json``; times are wall clock, ``time.perf_counter`
   along the case-1 helix with random errors, the three solvers interleaved on the same
   instances; baseline the exact QP (``apso_ratio_to_qp``). ``apso_gap``, ``pso_gap``: relative
   optimality gap against DAQP on the same instances (a second pass with ``compute_gap``).
+  ``improved_gap``: the ``improved`` profile on the same instances, each from a reset (so its
+  warm start is off: the velocity clamp alone); ``improved_gap_sequence``: the same profile
+  over consecutive samples ``Ts`` apart along the helix (a slowly varying error), warm-started
+  from its previous solution as in a run.
 * ``velocity_step_us``: ``VelocityCore.update`` with NTSMC + RBF; baseline the velocity PD.
 * ``plant_step_us``: ``Plant.step`` (RK4); baseline one model derivative evaluation.
 * ``inprocess_realtime_factor``: case1_wave / mpc_apso_ntsmc in process, no bag (``_recording``);
@@ -67,6 +71,8 @@ TARGETS = (
     ('in-process 100 s run, no bag', 'inprocess_wall_s_per_100s', '<=', 2.0, 's'),
     ('in-process 100 s run, with bag', 'inprocess_recording_wall_s_per_100s', '<=', 4.0, 's'),
     ('PSO 100 x 50 step, median', 'guidance_step_ms.pso.median', '<=', 1.0, 'ms'),
+    ('improved profile gap to QP, median (warm-started sequence)',
+     'improved_gap_sequence.median', '<=', 1e-4, ''),
 )
 SCENARIO, CONTROLLER = 'case1_wave', 'mpc_apso_ntsmc'
 SETPOINT, ODOMETRY = '/auv/thrusters/setpoint', '/auv/odometry'
@@ -134,6 +140,26 @@ def helix_instances(n: int, seed: int = 0) -> list[tuple[float, np.ndarray, np.n
     return out
 
 
+def helix_sequence(n: int, Ts: float,
+                   seed: int = 0) -> list[tuple[float, np.ndarray, np.ndarray]]:
+    """Consecutive MPC states ``Ts`` apart on the case-1 helix, the error an AR(1) sequence
+    (factor 0.9; stationary spread about 0.7 m and 0.07 rad), wrapped yaw."""
+    from auv_dynamics.kinematics import jacobian_inverse, ssa
+    from auv_guidance_mpc.trajectories import Case1Helix
+
+    ref, rng, out = Case1Helix(), np.random.default_rng(seed), []
+    err = np.zeros(5)
+    scale = np.array([0.3, 0.3, 0.3, 0.03, 0.03])
+    for k in range(n):
+        t = 10.0 + k * Ts
+        err = 0.9 * err + rng.normal(0.0, 1.0, 5) * scale
+        eta = ref.eta(t) + err
+        eta[4] = ssa(eta[4])
+        nu = jacobian_inverse(eta) @ ref.eta_dot(t) + rng.normal(0, 0.05, 5) * [1, 1, 1, .3, .3]
+        out.append((t, eta, nu))
+    return out
+
+
 def bench_guidance(cfg: BenchConfig) -> dict[str, Any]:
     """Step times of APSO / PSO / QP interleaved on the same instances, then their gaps."""
     from auv_guidance_mpc.mpc import MpcGuidance, profile_config
@@ -172,15 +198,76 @@ def bench_guidance(cfg: BenchConfig) -> dict[str, Any]:
     out['swarm_draw_ms'] = stats(draws, 1e3)
     out['apso_ratio_to_draw'] = out['guidance_step_ms']['apso']['median'] / \
         out['swarm_draw_ms']['median']
-    for name in ('apso', 'pso'):
-        g = make(solvers[name], True)
+    out.update(guidance_floors(timed['apso'], out['guidance_step_ms']['qp']['median'],
+                               instances, ref))
+    def gap_stats(gaps: list[float]) -> dict[str, float]:
+        arr = np.asarray(gaps)[np.isfinite(gaps)]   # NaN only where DAQP failed (none seen)
+        return {'median': float(np.median(arr)), 'max': float(arr.max()), 'n': int(arr.size)}
+
+    for name, profile in (('apso', 'paper'), ('pso', 'pso'), ('improved', 'improved')):
+        g = make(profile, True)
         gaps = []
         for t, eta, nu in instances:
             g.reset()
             gaps.append(g.step(t, eta, nu, ref).gap)
-        gaps = np.asarray(gaps)[np.isfinite(gaps)]   # NaN only where DAQP failed (none seen)
-        out[f'{name}_gap'] = {'median': float(np.median(gaps)), 'max': float(gaps.max()),
-                              'n': int(gaps.size)}
+        out[f'{name}_gap'] = gap_stats(gaps)
+    g = make('improved', True)
+    out['improved_gap_sequence'] = gap_stats(
+        [g.step(t, eta, nu, ref).gap
+         for t, eta, nu in helix_sequence(cfg.guidance_instances, g.config.Ts)])
+    return out
+
+
+def guidance_floors(apso: Any, qp_median: float, instances: list,
+                    ref: Any) -> dict[str, Any]:
+    """What the APSO and QP steps cannot go below with their numbers kept (same instances).
+
+    ``swarm_fitness_ms``: the ``n_iter + 1`` swarm fitness evaluations of one paper solve
+    (the BLAS product ``W [X; 1]``, relu, squares, sum: :func:`quadratic_cost_kernel`, the
+    arithmetic the loop must do to give the same bits), called from Python;
+    ``swarm_loop_ms``: the compiled loop of one solve (moves, fitness, bests; the draw not
+    included). ``qp_daqp_ms``: the DAQP call alone on each instance's QP; ``qp_build_ms`` =
+    the median QP step ``qp_median`` [ms] minus that call's median (reference preview,
+    Jacobian, Hessian, rows, result).
+    """
+    from auv_dynamics.kinematics import jacobian
+    from auv_guidance_mpc.pso import (
+        quadratic_cost_kernel,
+        QuadraticPenaltyFitness,
+        swarm_loop_kernel,
+    )
+    from auv_guidance_mpc.qp import solve_qp
+
+    cfg, pso = apso.config, apso.pso_config
+    clock, rng = time.perf_counter, np.random.default_rng(4)
+    fit_t, loop_t, daqp_t = [], [], []
+    for t, eta, nu in instances:
+        preview = apso._preview(ref, float(t), float(eta[4]))
+        quad = apso.model.quadratic_cost(jacobian(eta), eta, nu, preview, apso._gx, apso._gdv)
+        cons = apso.model.constraints(eta, nu, cfg.dv_max, cfg.v_max, cfg.theta_max)
+        rows = cons.without_redundant_rows()
+        fit = QuadraticPenaltyFitness(quad.Hq, quad.f, quad.const, rows.A, rows.lower,
+                                      rows.upper, cfg.penalty)
+        dim, n = fit.dim, pso.n_particles
+        x_aug = np.vstack([cons.lb[:, None] + rng.random((dim, n)) * (cons.ub - cons.lb)[:, None],
+                           np.ones((1, n))])
+        cost = np.empty(n)
+        t0 = clock()
+        for _ in range(pso.n_iter + 1):
+            quadratic_cost_kernel(fit._W, fit._ones, dim, x_aug, cost)
+        fit_t.append(clock() - t0)
+        rand = rng.random((2 * pso.n_iter + 2, dim, n))
+        vel = (rand[1] - 0.5) * (0.1 * (cons.ub - cons.lb))[:, None]
+        t0 = clock()
+        swarm_loop_kernel(fit._W, fit._ones, fit._shift, x_aug, vel, rand, pso.n_iter,
+                          pso.c1, pso.c2, True, pso.w, pso.w_min, pso.w_max, False,
+                          cons.ub - cons.lb, cons.lb, cons.ub, False, 1, 0.0)
+        loop_t.append(clock() - t0)
+        res = solve_qp(quad.Hq, quad.f, cons.A, cons.lower, cons.upper, cons.lb, cons.ub)
+        daqp_t.append(res.solve_time_s)
+    out = {'swarm_fitness_ms': stats(fit_t, 1e3), 'swarm_loop_ms': stats(loop_t, 1e3),
+           'qp_daqp_ms': stats(daqp_t, 1e3)}
+    out['qp_build_ms'] = {'median': qp_median - out['qp_daqp_ms']['median']}
     return out
 
 
@@ -505,11 +592,22 @@ def format_table(r: dict[str, Any]) -> str:
          status['guidance_step_ms.pso.median']),
         ('APSO step vs its random draw', ms(g['apso']), 'draw ' + ms(r['swarm_draw_ms']),
          f"{r['apso_ratio_to_draw']:.1f}x", ''),
-        ('QP step (median / p99)', ms(g['qp']), '', '', status['guidance_step_ms.qp.median']),
+        ('APSO floor: draw + fitness + loop', ms(g['apso']),
+         f"draw {r['swarm_draw_ms']['median']:.3f} + fitness "
+         f"{r['swarm_fitness_ms']['median']:.3f} ms (loop {r['swarm_loop_ms']['median']:.3f})",
+         f"{(r['swarm_draw_ms']['median'] + r['swarm_loop_ms']['median']):.3f} ms", ''),
+        ('QP step (median / p99)', ms(g['qp']),
+         f"DAQP {r['qp_daqp_ms']['median']:.3f} + build {r['qp_build_ms']['median']:.3f} ms",
+         '', status['guidance_step_ms.qp.median']),
         ('APSO gap to QP (median / max)',
          f"{r['apso_gap']['median']:.2e} / {r['apso_gap']['max']:.2e}", '', '', ''),
         ('PSO gap to QP (median / max)',
          f"{r['pso_gap']['median']:.2e} / {r['pso_gap']['max']:.2e}", '', '', ''),
+        ('improved gap, warm sequence (median / max)',
+         f"{r['improved_gap_sequence']['median']:.2e} / "
+         f"{r['improved_gap_sequence']['max']:.2e}",
+         f"cold (from reset) {r['improved_gap']['median']:.2e}", '',
+         status['improved_gap_sequence.median']),
         ('velocity NTSMC+RBF step', us(r['velocity_step_us']),
          'PD ' + us(r['velocity_pd_step_us']), f"{r['velocity_ratio_to_pd']:.1f}x", ''),
         ('plant RK4 step', us(r['plant_step_us']), 'f(x) ' + us(r['plant_derivative_us']),

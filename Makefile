@@ -60,7 +60,8 @@ paper: setup
 	  python scripts/results_doc.py "$$out/tables" --robustness "$$out/robust")
 
 bench: setup
-	@$(RUN) python -m auv_bringup.bench $(if $(OUT),--out "$(OUT)")
+	@$(RUN) out="$(if $(OUT),$(OUT),bags/bench_$$(date +%Y%m%d-%H%M%S))" && \
+	  python -m auv_bringup.bench --out "$$out" && python scripts/bench_doc.py "$$out/bench.json"
 
 SPEC ?=
 WORKERS ?=

@@ -118,3 +118,51 @@ def test_bench_refuses_to_overwrite_a_result(tmp_path, capsys):
     assert main(['--quick', '--out', str(tmp_path)]) == 2
     assert 'holds a benchmark already' in capsys.readouterr().err
 
+
+def _bench_doc():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location('bench_doc', ROOT / 'scripts' / 'bench_doc.py')
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_readme_benchmark_block_is_the_rendering_of_its_numbers():
+    """README's Performance figures are written by scripts/bench_doc.py from a bench.json, not
+    by hand: the block equals the rendering of the numbers it embeds, which name the commit,
+    the machine and every target of :data:`TARGETS`."""
+    doc = _bench_doc()
+    text = (ROOT / 'README.md').read_text()
+    assert text.count(doc.BEGIN) == 1 and text.count(doc.END) == 1
+    block = doc.block_of(text)
+    if doc.RAW_BEGIN not in block:          # no full `make bench` at this commit yet
+        assert block == doc.BEGIN + '\n' + doc.END
+        return
+    data = doc.embedded(text)
+    assert block == doc.render(data)
+    assert data['git_commit'] and data['cpu_model'] and data['cores'] >= 1
+    assert set(data['targets']) == {t[0] for t in TARGETS}
+
+
+@pytest.mark.graph
+def test_bench_doc_writes_the_readme_block_of_a_full_run_and_refuses_a_quick_one(
+        quick_bench, tmp_path):
+    out, done = quick_bench
+    assert done.returncode == 0, done.stderr[-3000:]
+    doc = _bench_doc()
+    data = json.loads((out / 'bench.json').read_text())
+    readme = tmp_path / 'README.md'
+    readme.write_text(f'# x\n\n{doc.BEGIN}\nold\n{doc.END}\n\ntail\n')
+    assert doc.main([str(out / 'bench.json'), '--readme', str(readme)]) == 2   # quick: refused
+    assert 'old' in readme.read_text()
+    data['quick'] = False                                  # as a full run would write it
+    full = tmp_path / 'bench.json'
+    full.write_text(json.dumps(data))
+    assert doc.main([str(full), '--readme', str(readme)]) == 0
+    text = readme.read_text()
+    assert text.startswith('# x\n\n') and text.endswith('\n\ntail\n') and 'old' not in text
+    assert doc.block_of(text) == doc.render(doc.summary(data))
+    assert doc.embedded(text)['figures']['guidance_step_ms.apso.median'] == pytest.approx(
+        data['guidance_step_ms']['apso']['median'])
+    assert f"{data['guidance_step_ms']['apso']['median']:.3f} ms" in text

@@ -336,11 +336,11 @@ class MpcGuidance:
         else:
             sol = self._solve_swarm(prob)
         dU, iterations, n_eval, ok, status = sol
-        dU = np.clip(dU, prob.cons.lb, prob.cons.ub)
+        dU = np.minimum(np.maximum(dU, prob.cons.lb), prob.cons.ub)     # np.clip's bits
         cost = self._objective(prob, dU)
         solve_time = time.perf_counter() - t0
         violation = prob.cons.violation(dU)
-        v_cmd = np.clip(v_prev + dU[:5], -self._vmax, self._vmax)
+        v_cmd = np.minimum(np.maximum(v_prev + dU[:5], -self._vmax), self._vmax)
         qp_cost = gap = math.nan
         if cfg.compute_gap:
             ref = sol if cfg.solver == 'qp' else self._solve_exact(prob)
@@ -365,7 +365,7 @@ class MpcGuidance:
         """Reference at ``t + i Ts``, i = 1..Np, with yaw re-anchored at the measured psi."""
         times = t + self.config.Ts * self.model.steps
         ref = np.array(reference.eta(times), dtype=float)
-        if ref.shape != (self.config.Np, 5) or not np.all(np.isfinite(ref)):
+        if ref.shape != (self.config.Np, 5) or not np.isfinite(ref).all():
             raise ValueError(f'reference: eta(times) must return finite values of shape '
                              f'({self.config.Np}, 5), got {ref.shape}')
         seq = np.unwrap(ref[:, 4])

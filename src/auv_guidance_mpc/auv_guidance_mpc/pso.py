@@ -428,13 +428,13 @@ class ParticleSwarm:
         if lo.ndim != 1 or lo.shape != hi.shape or lo.size == 0:
             raise ValueError(f'lb, ub: expected two arrays of equal shape (D,), '
                              f'got {lo.shape} and {hi.shape}')
-        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(lo <= hi)):
+        if not (np.isfinite(lo).all() and np.isfinite(hi).all() and (lo <= hi).all()):
             raise ValueError('lb, ub: expected finite bounds with lb <= ub')
         dim, n, n_iter = lo.size, cfg.n_particles, cfg.n_iter
         start = None
         if x0 is not None:
             start = np.asarray(x0, dtype=float)
-            if start.shape != (dim,) or not np.all(np.isfinite(start)):
+            if start.shape != (dim,) or not np.isfinite(start).all():
                 raise ValueError(f'x0: expected a finite array of shape ({dim},), '
                                  f'got shape {start.shape}')
         quad = isinstance(fitness, QuadraticPenaltyFitness) and fitness.dim == dim
@@ -448,7 +448,7 @@ class ParticleSwarm:
         np.multiply(rand[0], span[:, None], out=x)
         x += lo[:, None]
         if start is not None:
-            x[:, 0] = np.clip(start, lo, hi)
+            x[:, 0] = np.minimum(np.maximum(start, lo), hi)     # np.clip's bits
         vel = ws.vel
         np.subtract(rand[1], 0.5, out=vel)
         vel *= (2.0 * cfg.v_init_frac * span)[:, None]
@@ -476,7 +476,7 @@ class ParticleSwarm:
         gcost = float(gcost) + shift
         return PsoResult(x=gbest.copy(), cost=gcost, iterations=int(iterations),
                          n_evaluations=n * (int(iterations) + 1),
-                         success=bool(np.isfinite(gcost)), message=message,
+                         success=math.isfinite(gcost), message=message,
                          solve_time_s=time.perf_counter() - t_start)
 
     def _generic_loop(self, fitness: Fitness, ws: _Workspace, rand: NDArray[np.float64],
@@ -553,7 +553,7 @@ class QuadraticPenaltyFitness:
         sym = H + H.T
         sym *= 0.5
         chol, info = dpotrf(sym, lower=1, clean=1)
-        if info != 0 or not np.all(np.isfinite(chol)):
+        if info != 0 or not np.isfinite(chol).all():
             raise ValueError('H: expected a symmetric positive definite matrix')
         b, _ = dtrtrs(chol, f, lower=1)
         m = 0
@@ -564,8 +564,8 @@ class QuadraticPenaltyFitness:
             m = A.shape[0]
             if lower.shape != (m,) or upper.shape != (m,):
                 raise ValueError(f'lower, upper: expected shape ({m},) to match A')
-            if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper))
-                    and np.all(lower <= upper)):
+            if not (np.isfinite(lower).all() and np.isfinite(upper).all()
+                    and (lower <= upper).all()):
                 raise ValueError('lower, upper: expected finite bounds with lower <= upper')
             root = math.sqrt(_positive('penalty', penalty))
         # W = [sqrt(1/2) [L^T, b]; root [A, -upper]; root [-A, lower]], shape (D + 2m, D + 1)

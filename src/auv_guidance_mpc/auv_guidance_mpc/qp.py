@@ -121,14 +121,14 @@ def solve_qp(H: ArrayLike, f: ArrayLike, A: ArrayLike | None = None,
         if value is None:
             return np.full(size, fill)
         arr = np.asarray(value, dtype=float)
-        if arr.shape != (size,) or np.any(np.isnan(arr)):
+        if arr.shape != (size,) or np.isnan(arr).any():
             raise ValueError(f'{name}: expected shape ({size},) without NaN, got {arr.shape}')
         return arr
 
     b_upper = np.concatenate([_bound('ub', ub, dim, np.inf), _bound('upper', upper, m, np.inf)])
     b_lower = np.concatenate([_bound('lb', lb, dim, -np.inf),
                               _bound('lower', lower, m, -np.inf)])
-    if np.any(b_lower > b_upper):
+    if (b_lower > b_upper).any():
         raise ValueError('lb, ub, lower, upper: every lower bound must be <= its upper bound')
     sense = np.zeros(dim + m, dtype=np.int32)
     if soft_rows is not None:

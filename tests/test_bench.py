@@ -13,14 +13,15 @@ from auv_bringup.bench import evaluate_targets, lockstep_span, main, TARGETS
 #: Keys of issue 7 and of the benchmark brief (dotted paths into bench.json).
 REQUIRED = [f'guidance_step_ms.{s}.{q}' for s in ('apso', 'pso', 'qp') for q in ('median', 'p99')]
 REQUIRED += ['apso_ratio_to_qp', 'apso_gap.median', 'apso_gap.max', 'pso_gap.median',
-             'pso_gap.max', 'velocity_step_us.median', 'velocity_pd_step_us.median',
+             'pso_gap.max', 'improved_gap.median', 'improved_gap_sequence.median',
+             'improved_gap_sequence.max', 'velocity_step_us.median', 'velocity_pd_step_us.median',
              'plant_step_us.median', 'plant_derivative_us.median', 'inprocess_wall_s',
              'inprocess_realtime_factor', 'inprocess_realtime_factor_recording',
              'graph_wall_s', 'graph_realtime_factor', 'graph_to_inprocess_ratio',
              'latency_ms.p50', 'latency_ms.p99', 'odometry_latency_ms.p50',
              'recorder_msgs_per_s', 'bag_writer_msgs_per_s', 'machine.cores',
              'machine.cpu_model', 'git_commit', 'targets']
-GAPS = ('apso_gap', 'pso_gap')  # >= 0 up to the QP tolerance; 0 is allowed
+GAPS = ('apso_gap', 'pso_gap', 'improved_gap')  # >= 0 up to the QP tolerance; 0 is allowed
 
 
 def _get(data, path):
@@ -116,3 +117,52 @@ def test_bench_refuses_to_overwrite_a_result(tmp_path, capsys):
     (tmp_path / 'bench.json').write_text('{}')
     assert main(['--quick', '--out', str(tmp_path)]) == 2
     assert 'holds a benchmark already' in capsys.readouterr().err
+
+
+def _bench_doc():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location('bench_doc', ROOT / 'scripts' / 'bench_doc.py')
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_readme_benchmark_block_is_the_rendering_of_its_numbers():
+    """README's Performance figures are written by scripts/bench_doc.py from a bench.json, not
+    by hand: the block equals the rendering of the numbers it embeds, which name the commit,
+    the machine and every target of :data:`TARGETS`."""
+    doc = _bench_doc()
+    text = (ROOT / 'README.md').read_text()
+    assert text.count(doc.BEGIN) == 1 and text.count(doc.END) == 1
+    block = doc.block_of(text)
+    if doc.RAW_BEGIN not in block:          # no full `make bench` at this commit yet
+        assert block == doc.BEGIN + '\n' + doc.END
+        return
+    data = doc.embedded(text)
+    assert block == doc.render(data)
+    assert data['git_commit'] and data['cpu_model'] and data['cores'] >= 1
+    assert set(data['targets']) == {t[0] for t in TARGETS}
+
+
+@pytest.mark.graph
+def test_bench_doc_writes_the_readme_block_of_a_full_run_and_refuses_a_quick_one(
+        quick_bench, tmp_path):
+    out, done = quick_bench
+    assert done.returncode == 0, done.stderr[-3000:]
+    doc = _bench_doc()
+    data = json.loads((out / 'bench.json').read_text())
+    readme = tmp_path / 'README.md'
+    readme.write_text(f'# x\n\n{doc.BEGIN}\nold\n{doc.END}\n\ntail\n')
+    assert doc.main([str(out / 'bench.json'), '--readme', str(readme)]) == 2   # quick: refused
+    assert 'old' in readme.read_text()
+    data['quick'] = False                                  # as a full run would write it
+    full = tmp_path / 'bench.json'
+    full.write_text(json.dumps(data))
+    assert doc.main([str(full), '--readme', str(readme)]) == 0
+    text = readme.read_text()
+    assert text.startswith('# x\n\n') and text.endswith('\n\ntail\n') and 'old' not in text
+    assert doc.block_of(text) == doc.render(doc.summary(data))
+    assert doc.embedded(text)['figures']['guidance_step_ms.apso.median'] == pytest.approx(
+        data['guidance_step_ms']['apso']['median'])
+    assert f"{data['guidance_step_ms']['apso']['median']:.3f} ms" in text

@@ -195,14 +195,17 @@ def test_config_accepts_lists_and_is_frozen():
 
 
 @pytest.mark.parametrize('kwargs, exc, match', [
-    ({'l_y': 0.0}, ValueError, r'l_y .*singular allocation matrix'),
-    ({'l_z': -0.5}, ValueError, r'l_z .*singular allocation matrix'),
-    ({'l_y': float('nan')}, ValueError, r'l_y must be a finite'),
-    ({'l_z': float('inf')}, ValueError, r'l_z must be a finite'),
-    ({'t_min': (-90.0,) * 4}, ValueError, r't_min must have shape \(5,\).*got shape \(4,\)'),
-    ({'t_max': [[135.0] * 5]}, ValueError, r't_max must have shape \(5,\)'),
-    ({'t_min': -90.0}, ValueError, r't_min must have shape \(5,\)'),
-    ({'t_min': (float('nan'),) + (-90.0,) * 4}, ValueError, r't_min must be finite'),
+    ({'l_y': 0.0}, ValueError,
+     r'l_y: expected a finite number > 0 \[m\], got 0.0; .*singular allocation matrix'),
+    ({'l_z': -0.5}, ValueError, r'l_z: .* got -0.5; .*singular allocation matrix'),
+    ({'l_y': float('nan')}, ValueError, r'l_y: expected a finite number > 0 \[m\], got NaN'),
+    ({'l_z': float('inf')}, ValueError, r'l_z: expected a finite number > 0 \[m\], got Inf'),
+    ({'t_min': (-90.0,) * 4}, ValueError, r't_min: expected shape \(5,\) \[N\], got shape \(4,\)'),
+    ({'t_max': [[135.0] * 5]}, ValueError,
+     r't_max: expected shape \(5,\) \[N\], got shape \(1, 5\)'),
+    ({'t_min': -90.0}, ValueError, r't_min: expected shape \(5,\) \[N\], got shape \(\)'),
+    ({'t_min': (float('nan'),) + (-90.0,) * 4}, ValueError,
+     r't_min: expected .* finite numbers \[N\], got NaN at index 0'),
     ({'t_min': (10.0,) + (-90.0,) * 4}, ValueError, r"thruster 0 \('surge'\).*t_min\[0\] < 0"),
     ({'t_max': (135.0,) * 4 + (0.0,)}, ValueError, r"thruster 4 \('heave_aft'\)"),
     ({'mode': 'prio'}, ValueError, r"mode must be one of \('clip', 'scale', 'priority'\)"),
@@ -216,16 +219,16 @@ def test_config_errors(kwargs, exc, match):
 
 @pytest.mark.parametrize('func', [allocation_matrix, allocation_inverse])
 def test_matrix_functions_reject_singular_arms(func):
-    with pytest.raises(ValueError, match=r'l_y .*singular'):
+    with pytest.raises(ValueError, match=r'l_y: .*singular'):
         func(0.0, 0.8)
 
 
 @pytest.mark.parametrize('tau, match', [
-    (np.zeros(4), r'tau must have shape \(5,\).*got shape \(4,\)'),
-    (np.zeros((5, 1)), r'tau must have shape \(5,\)'),
-    (1.0, r'tau must have shape \(5,\).*got shape \(\)'),
-    ([0.0, np.nan, 0.0, 0.0, 0.0], r'tau must be finite'),
-    ([0.0, 0.0, 0.0, np.inf, 0.0], r'tau must be finite'),
+    (np.zeros(4), r'tau: expected shape \(5,\) .*, got shape \(4,\)'),
+    (np.zeros((5, 1)), r'tau: expected shape \(5,\) .*, got shape \(5, 1\)'),
+    (1.0, r'tau: expected shape \(5,\) .*, got shape \(\)'),
+    ([0.0, np.nan, 0.0, 0.0, 0.0], r'tau: expected shape \(5,\) of finite .*, got NaN at index 1'),
+    ([0.0, 0.0, 0.0, np.inf, 0.0], r'tau: expected shape \(5,\) of finite .*, got Inf at index 3'),
 ])
 def test_allocate_rejects_bad_tau(tau, match):
     with pytest.raises(ValueError, match=match):

@@ -37,13 +37,14 @@ def test_sample_is_read_only_and_checked():
     assert s.current_ned.shape == (3,) and s.wrench.shape == (5,)
     with pytest.raises(ValueError, match='read-only'):
         s.current_ned[0] = 0.0
-    with pytest.raises(ValueError, match=r'wrench must have shape \(5,\)'):
+    with pytest.raises(ValueError, match=r'wrench: expected shape \(5,\), got shape \(6,\)'):
         DisturbanceSample(np.zeros(3), np.zeros(6))
 
 
 @pytest.mark.parametrize('t', [-0.1, math.nan, math.inf])
 def test_bad_time_rejected(t):
-    with pytest.raises(ValueError, match='t must be finite and >= 0'):
+    with pytest.raises(ValueError, match=r't: expected a finite number >= 0 \[s\], '
+                                         r'got (-0.1|NaN|Inf)'):
         RandomCurrent().sample(t)
 
 
@@ -225,29 +226,38 @@ W0 = [0.0] * 5
                                        r'seed, pulses'),
     ({'kind': 'wave', 'frame': 'ned'}, r"unknown key\(s\) 'frame' .*allowed keys: kind, "
                                        r'amplitude, omega, offset, pulses'),
-    ({'kind': 'random', 'amplitude': -0.1}, r'amplitude must be finite and >= 0 \[m/s\]'),
-    ({'kind': 'random', 'amplitude': NAN}, r'amplitude must be finite'),
-    ({'kind': 'random', 'amplitude': 'big'}, r'amplitude must be a number'),
-    ({'kind': 'random', 'period': 0.0}, r'period must be finite and > 0 \[s\]'),
+    ({'kind': 'random', 'amplitude': -0.1},
+     r'amplitude: expected a finite number >= 0 \[m/s\], got -0.1'),
+    ({'kind': 'random', 'amplitude': NAN},
+     r'amplitude: expected a finite number >= 0 \[m/s\], got NaN'),
+    ({'kind': 'random', 'amplitude': 'big'}, r"amplitude: expected a number \[m/s\], got 'big'"),
+    ({'kind': 'random', 'period': 0.0}, r'period: expected a finite number > 0 \[s\], got 0.0'),
     ({'kind': 'random', 'seed': -1}, r'seed must be an integer >= 0'),
     ({'kind': 'random', 'seed': 1.5}, r'seed must be an integer >= 0'),
-    ({'kind': 'wave', 'omega': 0.0}, r'omega must be finite and > 0 \[rad/s\]'),
-    ({'kind': 'wave', 'offset': math.inf}, r'offset must be finite'),
+    ({'kind': 'wave', 'omega': 0.0}, r'omega: expected a finite number > 0 \[rad/s\], got 0.0'),
+    ({'kind': 'wave', 'offset': math.inf}, r'offset: expected a finite number \[m/s\], got Inf'),
     ({'kind': 'constant'}, r"kind 'constant' needs the key 'velocity'"),
-    ({'kind': 'constant', 'velocity': [1.0, 2.0]}, r'velocity must have shape \(3,\)'),
-    ({'kind': 'constant', 'velocity': [0.0, NAN, 0.0]}, r'velocity must be finite'),
-    ({'kind': 'gauss_markov', 'tau': 0.0}, r'tau must be finite and > 0 \[s\]'),
-    ({'kind': 'gauss_markov', 'sigma': [-0.1, 0.0, 0.0]}, r'sigma must be finite and >= 0'),
-    ({'kind': 'gauss_markov', 'mean': [0.0, 0.0]}, r'mean must have a scalar or shape \(3,\)'),
-    ({'kind': 'gauss_markov', 'period': -1.0}, r'period must be finite and > 0'),
+    ({'kind': 'constant', 'velocity': [1.0, 2.0]},
+     r'velocity: expected shape \(3,\) \[m/s\], got shape \(2,\)'),
+    ({'kind': 'constant', 'velocity': [0.0, NAN, 0.0]},
+     r'velocity: expected .* finite numbers \[m/s\], got NaN at index 1'),
+    ({'kind': 'gauss_markov', 'tau': 0.0}, r'tau: expected a finite number > 0 \[s\], got 0.0'),
+    ({'kind': 'gauss_markov', 'sigma': [-0.1, 0.0, 0.0]},
+     r'sigma: expected a scalar or shape \(3,\) with every entry >= 0 \[m/s\], '
+     r'got -0.1 at index 0'),
+    ({'kind': 'gauss_markov', 'mean': [0.0, 0.0]},
+     r'mean: expected a scalar or shape \(3,\) \[m/s\], got shape \(2,\)'),
+    ({'kind': 'gauss_markov', 'period': -1.0},
+     r'period: expected a finite number > 0 \[s\], got -1.0'),
     ({'kind': 'pulses'}, r"kind 'pulses' needs the key 'pulses'"),
     ({'kind': 'pulses', 'pulses': 'abc'}, r'pulses must be a sequence'),
     ({'kind': 'pulses', 'pulses': [(0.0, 1.0)]}, r'pulses\[0\] must be \(t_start, duration'),
     ({'kind': 'none', 'pulses': [(0.0, 1.0, [1.0, 2.0])]},
-     r'pulses\[0\]\.wrench must have shape \(5,\)'),
-    ({'kind': 'none', 'pulses': [(0.0, 0.0, W0)]}, r'pulses\[0\]\.duration must be finite '
-                                                   r'and > 0'),
-    ({'kind': 'none', 'pulses': [(-1.0, 1.0, W0)]}, r'pulses\[0\]\.t_start must be finite'),
+     r'pulses\[0\]\.wrench: expected shape \(5,\) \[N, N, N, N m, N m\], got shape \(2,\)'),
+    ({'kind': 'none', 'pulses': [(0.0, 0.0, W0)]}, r'pulses\[0\]\.duration: expected a finite '
+                                                   r'number > 0 \[s\], got 0.0'),
+    ({'kind': 'none', 'pulses': [(-1.0, 1.0, W0)]},
+     r'pulses\[0\]\.t_start: expected a finite number >= 0'),
     ({'kind': 'none', 'pulses': [{'t_start': 0.0, 'wrench': W0}]},
      r'pulses\[0\] must have exactly the keys'),
 ])

@@ -184,8 +184,8 @@ def test_constant_current_carries_the_vehicle():
 
 # -- bad input ------------------------------------------------------------------------------
 @pytest.mark.parametrize('kwargs, pattern', [
-    ({'mass': -1.0}, r'mass: must be > 0'),
-    ({'mass': float('nan')}, r'mass: must be finite'),
+    ({'mass': -1.0}, r'mass: expected a finite number > 0, got -1.0'),
+    ({'mass': float('nan')}, r'mass: expected a finite number > 0, got NaN'),
     ({'added_mass': (1.0, 2.0)}, r'added_mass: expected shape \(5,\)'),
     ({'linear_damping': (-1.0, 0, 0, 0, 0)}, r'linear_damping: magnitudes must be >= 0'),
     ({'r_b': (0.0, 0.1, -0.02)}, r'r_b: y_B must be 0'),
@@ -203,7 +203,8 @@ def test_vehicle_file_errors(tmp_path):
         load_yaml(bad)
     neg = tmp_path / 'neg.yaml'
     neg.write_text('vehicle:\n  mass: -5\nthrusters: {}\n')
-    with pytest.raises(ConfigError, match=r'neg.yaml: mass: must be > 0'):
+    with pytest.raises(ConfigError, match=r'neg.yaml: mass: expected a finite number > 0, '
+                                          r'got -5.0'):
         load_vehicle_file(neg)
     typo = tmp_path / 'typo.yaml'
     typo.write_text('vehicle:\n  mas: 5\nthrusters: {}\n')

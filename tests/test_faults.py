@@ -247,7 +247,7 @@ def test_faults_on_the_realtime_graph(tmp_path, report):
         codes = {n: stop(p) for n, p in procs.items()}
     assert all(codes[n] in (0, -2) for n in codes if n != 'plant'), codes
     alloc_log = (tmp_path / 'allocator.log').read_text()
-    flood_lines = alloc_log.count('rejected wrench: wrench: contains NaN')
+    flood_lines = alloc_log.count('rejected wrench: wrench: expected shape (6,) of finite numbers')
     summary['flood_log_lines'] = flood_lines
     # throttled to one line a second, not one line per message
     assert 1 <= flood_lines <= 2 + summary['flood_s'], summary

@@ -144,7 +144,7 @@ def test_pd_outer_loop_clips_and_validates():
     assert v[1] == pytest.approx(-2.0)  # 50 m off in y: saturated command
     with pytest.raises(ValueError, match=r'nu: expected shape \(5,\)'):
         loop.step(0.0, np.zeros(5), np.zeros(3), Case1Helix())
-    with pytest.raises(ValueError, match=r'K_P: every entry must be >= 0'):
+    with pytest.raises(ValueError, match=r'K_P: .* every entry >= 0, got -1.0 at index 2'):
         PdOuterConfig(K_P=(1, 1, -1, 1, 1))
-    with pytest.raises(ValueError, match=r'v_max: every entry must be > 0'):
+    with pytest.raises(ValueError, match=r'v_max: .* every entry > 0, got 0.0 at index 4'):
         PdOuterConfig(v_max=(2, 2, 2, 0.5, 0.0))

@@ -372,7 +372,8 @@ def test_measured_anchor_outside_the_box_is_relaxed():
     ({'theta_max': 0.0}, r'theta_max: expected a pitch bound in \(0, pi/2\)'),
     ({'gamma_dv': (1, 1, 0, 1, 1)}, r'gamma_dv: weights must be > 0'),
     ({'gamma_x': (0.05, 0.05, -1, 0.05, 0.05)}, r'gamma_x: weights must be >= 0'),
-    ({'gamma_x': (0.05, 0.05, np.nan, 0.05, 0.05)}, r'gamma_x: all entries must be finite'),
+    ({'gamma_x': (0.05, 0.05, np.nan, 0.05, 0.05)},
+     r'gamma_x: expected .* finite numbers, got NaN at index 2'),
     ({'Ts': -1.0}, r'Ts: expected a finite sampling time > 0'),
     ({'Np': 3, 'Nc': 4}, r'Nc: expected Nc <= Np = 3'),
     ({'Nc': 0}, r'Nc: expected an integer >= 1'),
@@ -443,7 +444,8 @@ def test_guidance_construction_errors(args, kwargs, match):
 
 @pytest.mark.parametrize('step_args, match', [
     ((0.0, np.zeros(4), np.zeros(5), REF), r'eta: expected shape \(5,\)'),
-    ((0.0, np.zeros(5), [0, 0, np.nan, 0, 0], REF), r'nu: all entries must be finite'),
+    ((0.0, np.zeros(5), [0, 0, np.nan, 0, 0], REF),
+     r'nu: expected .* finite numbers, got NaN at index 2'),
     ((0.0, [0, 0, 0, 1.6, 0], np.zeros(5), REF), r'eta: pitch must satisfy'),
     ((np.inf, np.zeros(5), np.zeros(5), REF), r't: expected a finite time'),
     ((0.0, np.zeros(5), np.zeros(5), 'helix'), r'reference: expected a Trajectory'),

@@ -85,7 +85,8 @@ def test_guidance_node_matches_the_core_and_goes_safe_on_bad_odometry(tmp_path):
     finally:
         assert stop(proc) in (0, -2)
     log = (tmp_path / 'guidance.log').read_text()
-    assert 'rejected odometry: odometry position: contains NaN' in log
+    assert ('rejected odometry: odometry position: expected shape (3,) of finite numbers, '
+            'got NaN') in log
     assert 'zero velocity command' in log
 
 
@@ -122,7 +123,7 @@ def test_velocity_node_pairs_by_stamp_rejects_nan_and_goes_safe(tmp_path):
     finally:
         assert stop(proc) in (0, -2)
     log = (tmp_path / 'velocity_controller.log').read_text()
-    assert 'rejected command: twist: contains NaN or Inf' in log
+    assert 'rejected command: twist: expected shape (6,) of finite numbers, got NaN' in log
     assert 'zero wrench' in log
 
 

@@ -138,7 +138,8 @@ def test_plant_rejects_bad_setpoints_and_keeps_running(tmp_path):
     assert proc.returncode == 0
     assert seen[10_000_000] >= 2          # re-sent after the rejected setpoints
     log = (tmp_path / 'plant.log').read_text()
-    assert 'rejected setpoint: thrust setpoint effort: contains NaN' in log
+    assert ('rejected setpoint: thrust setpoint effort: expected shape (5,) of finite numbers, '
+            'got NaN') in log
     assert "unknown thrusters ['a', 'b', 'c']" in log
     assert '5 names but 2 efforts' in log
 
@@ -148,7 +149,7 @@ def test_plant_startup_error_names_the_parameter(tmp_path):
     bad.write_text('vehicle:\n  mass: -183\nthrusters: {l_y: 0.8, l_z: 0.8}\n')
     proc = start_node('auv_dynamics', 'plant', 'plant', {'vehicle_file': str(bad)}, tmp_path)
     assert proc.wait(30) == 2
-    assert 'mass: must be > 0' in (tmp_path / 'plant.log').read_text()
+    assert 'mass: expected a finite number > 0' in (tmp_path / 'plant.log').read_text()
     sing = tmp_path / 'vehicle_sing.yaml'
     sing.write_text('vehicle: {}\nthrusters: {l_y: 0.0, l_z: 0.8}\n')
     proc = start_node('auv_thrust_alloc', 'allocator', 'allocator',
@@ -201,5 +202,5 @@ def test_allocator_node_allocates_and_holds_zero_until_armed(tmp_path):
     assert_allclose(by_stamp[t0 + 1], 0.0)                  # not armed yet
     assert t0 + 2 not in by_stamp                           # Inf rejected
     assert_allclose(by_stamp[t3], ThrustAllocator().allocate(tau).thrust)
-    assert 'rejected wrench: wrench: contains NaN or Inf' in (
+    assert 'rejected wrench: wrench: expected shape (6,) of finite numbers, got' in (
         tmp_path / 'allocator.log').read_text()

@@ -160,11 +160,13 @@ def test_pd_result_conventions():
 # -- error paths ---------------------------------------------------------------------------------
 @pytest.mark.parametrize('kwargs, match', [
     ({'Lambda_s': (1, 1, 1, 1)}, r'Lambda_s: expected shape \(5,\)'),
-    ({'Lambda_s': (1, 1, 1, 1, -1)}, r'Lambda_s: every entry must be > 0'),
-    ({'K': (0, 1, 1, 1, 1)}, r'K: every entry must be > 0'),
-    ({'kappa': (-0.1, 0, 0, 0, 0)}, r'kappa: every entry must be >= 0'),
-    ({'phi': -0.02}, r'phi: must be > 0'),
-    ({'eps_max': (1, 1, 1, 1, np.nan)}, r'eps_max: entries must be finite'),
+    ({'Lambda_s': (1, 1, 1, 1, -1)},
+     r'Lambda_s: expected .* every entry > 0, got -1.0 at index 4'),
+    ({'K': (0, 1, 1, 1, 1)}, r'K: expected shape \(5,\) with every entry > 0, got 0.0 at index 0'),
+    ({'kappa': (-0.1, 0, 0, 0, 0)}, r'kappa: expected .* every entry >= 0, got -0.1 at index 0'),
+    ({'phi': -0.02}, r'phi: expected a finite number > 0, got -0.02'),
+    ({'eps_max': (1, 1, 1, 1, np.nan)},
+     r'eps_max: expected .* finite numbers, got NaN at index 4'),
     ({'limits': None}, r'limits: expected TauLimits'),
 ])
 def test_smc_config_errors(kwargs, match):
@@ -174,9 +176,10 @@ def test_smc_config_errors(kwargs, match):
 
 @pytest.mark.parametrize('kwargs, match', [
     ({'K_Pv': (400, 600, 600, 150)}, r'K_Pv: expected shape \(5,\)'),
-    ({'K_Pv': (400, 600, -600, 150, 150)}, r'K_Pv: every entry must be > 0'),
-    ({'K_Dv': (20, 30, 30, 5, -5)}, r'K_Dv: every entry must be >= 0'),
-    ({'T_d': 0.0}, r'T_d: must be > 0'),
+    ({'K_Pv': (400, 600, -600, 150, 150)},
+     r'K_Pv: expected .* every entry > 0, got -600.0 at index 2'),
+    ({'K_Dv': (20, 30, 30, 5, -5)}, r'K_Dv: expected .* every entry >= 0, got -5.0 at index 4'),
+    ({'T_d': 0.0}, r'T_d: expected a finite number > 0, got 0.0'),
     ({'T_d': 'slow'}, r'T_d: expected a number'),
 ])
 def test_pd_config_errors(kwargs, match):
@@ -189,11 +192,11 @@ def test_pd_config_errors(kwargs, match):
     lambda: VelocityPdController(PdConfig()),
 ])
 @pytest.mark.parametrize('override, match', [
-    ({'dt': -0.01}, r'dt: must be a finite step > 0'),
+    ({'dt': -0.01}, r'dt: expected a finite number > 0 \[s\], got -0.01'),
     ({'eta': np.zeros(4)}, r'eta: expected shape \(5,\)'),
-    ({'nu': [0, 0, np.nan, 0, 0]}, r'nu: entries must be finite'),
+    ({'nu': [0, 0, np.nan, 0, 0]}, r'nu: expected .* finite numbers, got NaN at index 2'),
     ({'v_d': np.ones((5, 5))}, r'v_d: expected shape \(5,\)'),
-    ({'v_d_dot': [np.inf] * 5}, r'v_d_dot: entries must be finite'),
+    ({'v_d_dot': [np.inf] * 5}, r'v_d_dot: expected .* finite numbers, got Inf at index 0'),
     ({'tau_applied': [0, 0, 0]}, r'tau_applied: expected shape \(5,\)'),
 ])
 def test_baseline_step_input_errors(make, override, match):

@@ -43,7 +43,6 @@ from velocity_util import closed_loop, H, last_exit, NOMINAL, profile, TRUTH, ZE
 
 from auv_dynamics.model import VehicleModel
 from auv_velocity_ntsmc.common import (
-    as_vector,
     CommandPrefilter,
     sig,
     TauLimits,
@@ -274,12 +273,15 @@ def test_prefilter_pass_through_and_reset():
     ({'alpha': 5.5}, ValueError, r'alpha: must be a positive odd integer'),
     ({'beta': -3}, ValueError, r'beta: must be a positive odd integer'),
     ({'delta': (2, 2, 2, 1)}, ValueError, r'delta: expected shape \(5,\)'),
-    ({'delta': (2, 2, 2, 1, 0)}, ValueError, r'delta: every entry must be > 0'),
-    ({'K': (1, 1, -1, 1, 1)}, ValueError, r'K: every entry must be > 0'),
-    ({'kappa': (0.05,) * 4 + (-0.01,)}, ValueError, r'kappa: every entry must be >= 0'),
-    ({'gamma': 0.0}, ValueError, r'gamma: must be > 0'),
-    ({'gamma': float('nan')}, ValueError, r'gamma: must be finite'),
-    ({'eps_max': (1, 1, 1, -0.3, 0.3)}, ValueError, r'eps_max: every entry must be >= 0'),
+    ({'delta': (2, 2, 2, 1, 0)}, ValueError,
+     r'delta: expected .* every entry > 0, got 0.0 at index 4'),
+    ({'K': (1, 1, -1, 1, 1)}, ValueError, r'K: expected .* every entry > 0, got -1.0 at index 2'),
+    ({'kappa': (0.05,) * 4 + (-0.01,)}, ValueError,
+     r'kappa: expected .* every entry >= 0, got -0.01 at index 4'),
+    ({'gamma': 0.0}, ValueError, r'gamma: expected a finite number > 0, got 0.0'),
+    ({'gamma': float('nan')}, ValueError, r'gamma: expected a finite number > 0, got NaN'),
+    ({'eps_max': (1, 1, 1, -0.3, 0.3)}, ValueError,
+     r'eps_max: expected .* every entry >= 0, got -0.3 at index 3'),
     ({'eps_max': [[1, 1, 1, 0.3, 0.3]]}, ValueError, r'eps_max: expected shape \(5,\)'),
     ({'limits': (135, 270)}, ValueError, r'limits: expected TauLimits'),
 ])
@@ -290,7 +292,8 @@ def test_ntsmc_config_errors(kwargs, exc, match):
 
 @pytest.mark.parametrize('kwargs, exc, match', [
     ({'tau_max': (1, 2, 3)}, ValueError, r'tau_max: expected shape \(5,\)'),
-    ({'tau_min': (0, 0, 0, 0, float('nan'))}, ValueError, r'tau_min: entries must be finite'),
+    ({'tau_min': (0, 0, 0, 0, float('nan'))}, ValueError,
+     r'tau_min: expected .* finite numbers, got NaN at index 4'),
     ({'tau_min': (-90, -180, 300, -100, -100)}, ValueError, r'tau_min: every entry must be <'),
 ])
 def test_tau_limits_errors(kwargs, exc, match):
@@ -302,15 +305,17 @@ NAN5 = np.array([0.0, np.nan, 0.0, 0.0, 0.0])
 
 
 @pytest.mark.parametrize('override, exc, match', [
-    ({'dt': 0.0}, ValueError, r'dt: must be a finite step > 0'),
-    ({'dt': float('nan')}, ValueError, r'dt: must be a finite step > 0'),
+    ({'dt': 0.0}, ValueError, r'dt: expected a finite number > 0 \[s\], got 0.0'),
+    ({'dt': float('nan')}, ValueError, r'dt: expected a finite number > 0 \[s\], got NaN'),
     ({'dt': 'fast'}, ValueError, r'dt: expected a number'),
     ({'eta': np.zeros(6)}, ValueError, r'eta: expected shape \(5,\), got shape \(6,\)'),
-    ({'nu': NAN5}, ValueError, r'nu: entries must be finite'),
-    ({'v_d': [0.0, np.inf, 0.0, 0.0, 0.0]}, ValueError, r'v_d: entries must be finite'),
+    ({'nu': NAN5}, ValueError, r'nu: expected shape \(5,\) of finite numbers, got NaN at index 1'),
+    ({'v_d': [0.0, np.inf, 0.0, 0.0, 0.0]}, ValueError,
+     r'v_d: expected .* finite numbers, got Inf at index 1'),
     ({'v_d_dot': np.zeros((5, 1))}, ValueError, r'v_d_dot: expected shape \(5,\)'),
-    ({'tau_applied': NAN5}, ValueError, r'tau_applied: entries must be finite'),
-    ({'nu': 'abc'}, ValueError, r'nu: expected 5 numbers'),
+    ({'tau_applied': NAN5}, ValueError,
+     r'tau_applied: expected .* finite numbers, got NaN at index 1'),
+    ({'nu': 'abc'}, ValueError, r"nu: expected shape \(5,\) of numbers, got 'abc'"),
 ])
 def test_step_input_errors(override, exc, match):
     ctrl = NtsmcController(NtsmcConfig(), NOMINAL, RbfConfig())
@@ -332,11 +337,11 @@ def test_controller_constructor_errors(args, exc, match):
 
 
 @pytest.mark.parametrize('call, match', [
-    (lambda: CommandPrefilter(-0.1), r'T_f: must be >= 0'),
+    (lambda: CommandPrefilter(-0.1), r'T_f: expected a finite number >= 0, got -0.1'),
     (lambda: CommandPrefilter().reset([0.0, 0.0]), r'v0: expected shape \(5,\)'),
-    (lambda: CommandPrefilter().step(H, NAN5), r'v_d: entries must be finite'),
-    (lambda: CommandPrefilter().step(-H, ZERO), r'dt: must be a finite step > 0'),
-    (lambda: as_vector('x', [1.0, 2.0], 3), r'x: expected shape \(3,\)'),
+    (lambda: CommandPrefilter().step(H, NAN5),
+     r'v_d: expected shape \(5,\) of finite numbers, got NaN at index 1'),
+    (lambda: CommandPrefilter().step(-H, ZERO), r'dt: expected a finite number > 0 \[s\]'),
 ])
 def test_prefilter_and_helper_errors(call, match):
     with pytest.raises(ValueError, match=match):

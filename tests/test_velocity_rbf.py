@@ -280,15 +280,16 @@ def test_one_hour_noisy_disturbance_keeps_weights_bounded():
 @pytest.mark.parametrize('kwargs, match', [
     ({'n': 0}, r'n: must be an integer >= 1'),
     ({'n': 2.5}, r'n: must be an integer >= 1'),
-    ({'sigma_h': 0.0}, r'sigma_h: must be > 0'),
+    ({'sigma_h': 0.0}, r'sigma_h: expected a finite number > 0, got 0.0'),
     ({'gamma_w': (5, 5, 5, 5)}, r'gamma_w: expected shape \(5,\)'),
-    ({'gamma_w': (5, 5, -5, 5, 5)}, r'gamma_w: every entry must be > 0'),
-    ({'lambda_sigma': -0.01}, r'lambda_sigma: must be >= 0'),
+    ({'gamma_w': (5, 5, -5, 5, 5)}, r'gamma_w: expected .* every entry > 0, got -5.0 at index 2'),
+    ({'lambda_sigma': -0.01}, r'lambda_sigma: expected a finite number >= 0, got -0.01'),
     ({'law': 'gradient'}, r"law: expected one of \('sigma', 'projection', 'both'\)"),
-    ({'w_max': -1.0}, r'w_max: must be > 0'),
+    ({'w_max': -1.0}, r'w_max: expected a finite number > 0, got -1.0'),
     ({'signal': 'sliding'}, r"signal: expected one of \('rho_s', 'error'\)"),
-    ({'v_max': (2, 2, 2, 0.5, 0)}, r'v_max: every entry must be > 0'),
-    ({'dv_max': (0.15, 0.1, 0.1, 0.05, np.nan)}, r'dv_max: entries must be finite'),
+    ({'v_max': (2, 2, 2, 0.5, 0)}, r'v_max: expected .* every entry > 0, got 0.0 at index 4'),
+    ({'dv_max': (0.15, 0.1, 0.1, 0.05, np.nan)},
+     r'dv_max: expected .* finite numbers, got NaN at index 4'),
     ({'centres': np.zeros((14, 10))}, r'centres: expected finite entries of shape \(15, 10\)'),
 ])
 def test_rbf_config_errors(kwargs, match):
@@ -310,9 +311,9 @@ def test_rbf_config_errors(kwargs, match):
     (lambda: RbfCompensator(RbfConfig(), M_HAT).step(H, np.ones(14), ZERO),
      r'h: expected finite entries of shape \(15,\)'),
     (lambda: RbfCompensator(RbfConfig(), M_HAT).step(H, np.ones(15), [np.nan] * 5),
-     r'y: entries must be finite'),
+     r'y: expected shape \(5,\) of finite numbers, got NaN at index 0'),
     (lambda: RbfCompensator(RbfConfig(), M_HAT).step(0.0, np.ones(15), ZERO),
-     r'dt: must be a finite step > 0'),
+     r'dt: expected a finite number > 0 \[s\], got 0.0'),
 ])
 def test_rbf_call_errors(call, match):
     with pytest.raises(ValueError, match=match):

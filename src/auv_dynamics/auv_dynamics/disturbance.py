@@ -29,6 +29,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from auv_msgs_py.validation import as_scalar, as_tuple, as_vector
+
 __all__ = [
     'DisturbanceSample', 'DisturbanceModel', 'NoDisturbance', 'RandomCurrent', 'WaveCurrent',
     'ConstantCurrent', 'GaussMarkovCurrent', 'WrenchPulses', 'CompositeDisturbance',
@@ -44,35 +46,6 @@ _GM_BATCH = 4096
 
 # --- validation helpers ----------------------------------------------------------------
 
-def _scalar(name: str, value: Any, unit: str, minimum: float | None = None,
-            strict: bool = False) -> float:
-    """``value`` as a finite float (``> minimum`` if strict else ``>= minimum``)."""
-    try:
-        out = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f'{name} must be a number [{unit}], got {value!r}') from None
-    bad_range = minimum is not None and (out <= minimum if strict else out < minimum)
-    if not math.isfinite(out) or bad_range:
-        rule = '' if minimum is None else f' and {">" if strict else ">="} {minimum:g}'
-        raise ValueError(f'{name} must be finite{rule} [{unit}], got {value!r}')
-    return out
-
-
-def _vector(name: str, value: ArrayLike, n: int, unit: str, allow_scalar: bool = False,
-            nonnegative: bool = False) -> tuple[float, ...]:
-    """``value`` as a tuple of ``n`` finite floats (a scalar is broadcast if allowed)."""
-    arr = np.asarray(value, dtype=float)
-    if allow_scalar and arr.shape == ():
-        arr = np.full(n, float(arr))
-    if arr.shape != (n,):
-        shapes = f'a scalar or shape ({n},)' if allow_scalar else f'shape ({n},)'
-        raise ValueError(f'{name} must have {shapes} [{unit}], got shape {arr.shape}')
-    if not np.all(np.isfinite(arr)) or (nonnegative and np.any(arr < 0.0)):
-        rule = ' and >= 0' if nonnegative else ''
-        raise ValueError(f'{name} must be finite{rule} [{unit}], got {arr.tolist()}')
-    return tuple(arr.tolist())
-
-
 def _seed(value: Any) -> int:
     """A seed for ``numpy.random.default_rng``: an integer >= 0."""
     if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 0:
@@ -82,7 +55,7 @@ def _seed(value: Any) -> int:
 
 def _time(t: float) -> float:
     """Query time [s], finite and >= 0."""
-    return _scalar('t', t, 's', minimum=0.0)
+    return as_scalar('t', t, lower=0.0, unit='s')
 
 
 def hold_index(t: float, period: float) -> int:
@@ -123,9 +96,7 @@ class DisturbanceSample:
 
     def __post_init__(self) -> None:
         for name, n in (('current_ned', 3), ('wrench', 5)):
-            arr = np.array(getattr(self, name), dtype=float)
-            if arr.shape != (n,):
-                raise ValueError(f'{name} must have shape ({n},), got shape {arr.shape}')
+            arr = as_vector(name, getattr(self, name), n)
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
 
@@ -191,9 +162,9 @@ class RandomCurrent(DisturbanceModel):
 
     def __post_init__(self) -> None:
         object.__setattr__(self, 'amplitude',
-                           _scalar('amplitude', self.amplitude, 'm/s', minimum=0.0))
+                           as_scalar('amplitude', self.amplitude, lower=0.0, unit='m/s'))
         object.__setattr__(self, 'period',
-                           _scalar('period', self.period, 's', minimum=0.0, strict=True))
+                           as_scalar('period', self.period, lower=0.0, strict=True, unit='s'))
         object.__setattr__(self, 'seed', _seed(self.seed))
 
     def sample(self, t: float) -> DisturbanceSample:
@@ -222,10 +193,10 @@ class WaveCurrent(DisturbanceModel):
 
     def __post_init__(self) -> None:
         object.__setattr__(self, 'amplitude',
-                           _scalar('amplitude', self.amplitude, 'm/s', minimum=0.0))
+                           as_scalar('amplitude', self.amplitude, lower=0.0, unit='m/s'))
         object.__setattr__(self, 'omega',
-                           _scalar('omega', self.omega, 'rad/s', minimum=0.0, strict=True))
-        object.__setattr__(self, 'offset', _scalar('offset', self.offset, 'm/s'))
+                           as_scalar('omega', self.omega, lower=0.0, strict=True, unit='rad/s'))
+        object.__setattr__(self, 'offset', as_scalar('offset', self.offset, unit='m/s'))
 
     def sample(self, t: float) -> DisturbanceSample:
         value = self.amplitude * math.sin(self.omega * _time(t)) + self.offset
@@ -245,7 +216,7 @@ class ConstantCurrent(DisturbanceModel):
     velocity: tuple[float, ...]
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, 'velocity', _vector('velocity', self.velocity, 3, 'm/s'))
+        object.__setattr__(self, 'velocity', as_tuple('velocity', self.velocity, 3, unit='m/s'))
 
     def sample(self, t: float) -> DisturbanceSample:
         _time(t)
@@ -279,11 +250,11 @@ class GaussMarkovCurrent(DisturbanceModel):
 
     def __init__(self, mean: ArrayLike = 0.0, sigma: ArrayLike = 0.05, tau: float = 10.0,
                  period: float = 0.1, seed: int = 0) -> None:
-        self._mean = np.array(_vector('mean', mean, 3, 'm/s', allow_scalar=True))
+        self._mean = np.array(as_tuple('mean', mean, 3, allow_scalar=True, unit='m/s'))
         self._sigma = np.array(
-            _vector('sigma', sigma, 3, 'm/s', allow_scalar=True, nonnegative=True))
-        self._tau = _scalar('tau', tau, 's', minimum=0.0, strict=True)
-        self._period = _scalar('period', period, 's', minimum=0.0, strict=True)
+            as_tuple('sigma', sigma, 3, allow_scalar=True, lower=0.0, unit='m/s'))
+        self._tau = as_scalar('tau', tau, lower=0.0, strict=True, unit='s')
+        self._period = as_scalar('period', period, lower=0.0, strict=True, unit='s')
         self._seed = _seed(seed)
         self._a = math.exp(-self._period / self._tau)
         self._gain = self._sigma * math.sqrt(1.0 - self._a ** 2)  # noise std per step [m/s]
@@ -367,9 +338,9 @@ def _pulse(index: int, pulse: Any) -> tuple[float, float, tuple[float, ...]]:
         pulse = (pulse['t_start'], pulse['duration'], pulse['wrench'])
     if isinstance(pulse, str | bytes) or not isinstance(pulse, Sequence) or len(pulse) != 3:
         raise ValueError(f'{name} must be (t_start, duration, wrench), got {pulse!r}')
-    return (_scalar(f'{name}.t_start', pulse[0], 's', minimum=0.0),
-            _scalar(f'{name}.duration', pulse[1], 's', minimum=0.0, strict=True),
-            _vector(f'{name}.wrench', pulse[2], 5, 'N, N, N, N m, N m'))
+    return (as_scalar(f'{name}.t_start', pulse[0], lower=0.0, unit='s'),
+            as_scalar(f'{name}.duration', pulse[1], lower=0.0, strict=True, unit='s'),
+            as_tuple(f'{name}.wrench', pulse[2], 5, unit='N, N, N, N m, N m'))
 
 
 @dataclass(frozen=True)

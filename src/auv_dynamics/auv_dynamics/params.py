@@ -10,13 +10,13 @@ from __future__ import annotations
 from collections.abc import Mapping
 import dataclasses
 from dataclasses import dataclass
-import math
 import pathlib
 from typing import Any
 
 import numpy as np
 
 from auv_msgs_py.config_io import ConfigError, load_yaml, section
+from auv_msgs_py.validation import as_scalar, as_tuple
 
 __all__ = ['VehicleParams', 'ConfigError', 'CORIOLIS_MODES', 'DOF_NAMES', 'load_vehicle_file']
 
@@ -25,25 +25,11 @@ CORIOLIS_MODES = ('full', 'no_munk', 'rigid_only')
 
 
 def _vec(name: str, value: Any, n: int) -> tuple[float, ...]:
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(f'{name}: expected {n} numbers, got {value!r}') from exc
-    if arr.shape != (n,):
-        raise ConfigError(f'{name}: expected shape ({n},), got shape {arr.shape}')
-    if not np.all(np.isfinite(arr)):
-        raise ConfigError(f'{name}: all entries must be finite, got {arr.tolist()}')
-    return tuple(float(x) for x in arr)
+    return as_tuple(name, value, n, error=ConfigError)
 
 
-def _scalar(name: str, value: Any) -> float:
-    try:
-        out = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(f'{name}: expected a number, got {value!r}') from exc
-    if not math.isfinite(out):
-        raise ConfigError(f'{name}: must be finite, got {out}')
-    return out
+def _scalar(name: str, value: Any, **checks: Any) -> float:
+    return as_scalar(name, value, error=ConfigError, **checks)
 
 
 @dataclass(frozen=True)
@@ -87,10 +73,8 @@ class VehicleParams:
 
     def __post_init__(self) -> None:
         for name in ('mass', 'inertia_y', 'inertia_z', 'gravity', 'weight', 'buoyancy'):
-            val = _scalar(name, getattr(self, name))
-            if val <= 0.0:
-                raise ConfigError(f'{name}: must be > 0 (physical), got {val}')
-            object.__setattr__(self, name, val)
+            object.__setattr__(self, name,
+                               _scalar(name, getattr(self, name), lower=0.0, strict=True))
         for name in ('added_mass', 'linear_damping', 'quadratic_damping'):
             vec = _vec(name, getattr(self, name), 5)
             if min(vec) < 0.0:
@@ -125,8 +109,7 @@ class VehicleParams:
         """
         for name, val in (('added_mass_scale', added_mass_scale),
                           ('damping_scale', damping_scale)):
-            if not (math.isfinite(val) and val > 0.0):
-                raise ConfigError(f'{name}: must be a finite number > 0, got {val}')
+            _scalar(name, val, lower=0.0, strict=True)
         return dataclasses.replace(
             self,
             added_mass=tuple(added_mass_scale * a for a in self.added_mass),

@@ -29,6 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 from auv_dynamics.kinematics import THETA_ABORT
 from auv_dynamics.model import derivative_kernel, VehicleModel
 from auv_dynamics.params import VehicleParams
+from auv_msgs_py.validation import as_dt, as_scalar, as_vector
 
 __all__ = ['rk4_step', 'Plant', 'PlantState', 'PitchLimitExceeded']
 
@@ -108,32 +109,22 @@ class Plant:
     def __init__(self, params: VehicleParams, dt: float = 0.01, substeps: int = 1,
                  eta0: ArrayLike = (0.0,) * 5, nu0: ArrayLike = (0.0,) * 5,
                  current0: ArrayLike = (0.0, 0.0, 0.0)) -> None:
-        if not (np.isfinite(dt) and dt > 0.0):
-            raise ValueError(f'dt: must be a finite step > 0 s, got {dt}')
+        dt = as_dt(dt)
         if int(substeps) != substeps or substeps < 1:
             raise ValueError(f'substeps: must be an integer >= 1, got {substeps}')
         self.model = VehicleModel(params)
         self.dt = float(dt)
         self.substeps = int(substeps)
-        self._initial = (self._vector('eta0', eta0, 5), self._vector('nu0', nu0, 5),
-                         self._vector('current0', current0, 3))
+        self._initial = (as_vector('eta0', eta0, 5), as_vector('nu0', nu0, 5),
+                         as_vector('current0', current0, 3))
         self.reset()
-
-    @staticmethod
-    def _vector(name: str, value: ArrayLike, n: int) -> NDArray[np.float64]:
-        arr = np.array(value, dtype=float)
-        if arr.shape != (n,):
-            raise ValueError(f'{name}: expected shape ({n},), got {arr.shape}')
-        if not np.isfinite(arr).all():
-            raise ValueError(f'{name}: entries must be finite, got {arr.tolist()}')
-        return arr
 
     def reset(self, eta0: ArrayLike | None = None, nu0: ArrayLike | None = None,
               current0: ArrayLike | None = None) -> None:
         """Return to the initial state (or to a new one) at t = 0."""
-        eta = self._initial[0] if eta0 is None else self._vector('eta0', eta0, 5)
-        nu = self._initial[1] if nu0 is None else self._vector('nu0', nu0, 5)
-        cur = self._initial[2] if current0 is None else self._vector('current0', current0, 3)
+        eta = self._initial[0] if eta0 is None else as_vector('eta0', eta0, 5)
+        nu = self._initial[1] if nu0 is None else as_vector('nu0', nu0, 5)
+        cur = self._initial[2] if current0 is None else as_vector('current0', current0, 3)
         self._x = np.concatenate([eta, nu - self.model.current_body(eta, cur)])
         self._current = cur.copy()
         self._t = 0.0
@@ -218,9 +209,7 @@ class Plant:
         PitchLimitExceeded
             As in :meth:`step`.
         """
-        elapsed = float(elapsed)
-        if not (math.isfinite(elapsed) and elapsed >= 0.0):
-            raise ValueError(f'elapsed: must be a finite time >= 0 s, got {elapsed}')
+        elapsed = as_scalar('elapsed', elapsed, lower=0.0, unit='s')
         total, cur = self._inputs(tau, current_ned, tau_disturbance)
         if elapsed == 0.0:
             return self.state
@@ -238,8 +227,8 @@ class Plant:
 
     def _inputs(self, tau: ArrayLike, current_ned: ArrayLike, tau_disturbance: ArrayLike
                 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        total = self._vector('tau', tau, 5) + self._vector('tau_disturbance', tau_disturbance, 5)
-        return total, self._vector('current_ned', current_ned, 3)
+        total = as_vector('tau', tau, 5) + as_vector('tau_disturbance', tau_disturbance, 5)
+        return total, as_vector('current_ned', current_ned, 3)
 
     def _integrate(self, total: NDArray[np.float64], cur: NDArray[np.float64], span: float,
                    x: NDArray[np.float64] | None = None) -> NDArray[np.float64]:

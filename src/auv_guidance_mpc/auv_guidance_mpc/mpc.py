@@ -24,8 +24,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from auv_dynamics.kinematics import jacobian, ssa
+from auv_msgs_py.validation import as_vector
 
-from .prediction import as_vector, IncrementalModel, LinearConstraints, QuadraticCost
+from .prediction import IncrementalModel, LinearConstraints, QuadraticCost
 from .pso import ParticleSwarm, PsoConfig, PsoResult, QuadraticPenaltyFitness
 from .qp import QpResult, solve_qp
 from .trajectories import Trajectory

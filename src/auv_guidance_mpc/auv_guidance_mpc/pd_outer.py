@@ -20,8 +20,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from auv_dynamics.kinematics import jacobian, jacobian_inverse, ssa
+from auv_msgs_py.validation import as_tuple, as_vector
 
-from .prediction import as_vector
 from .trajectories import Trajectory
 
 __all__ = ['PdOuterConfig', 'PdOuterLoop']
@@ -47,11 +47,8 @@ class PdOuterConfig:
 
     def __post_init__(self) -> None:
         for name, strict in (('K_P', False), ('K_D', False), ('v_max', True)):
-            vec = as_vector(name, getattr(self, name), 5)
-            if np.any(vec < 0.0) or (strict and np.any(vec == 0.0)):
-                bound = '> 0' if strict else '>= 0'
-                raise ValueError(f'{name}: every entry must be {bound}, got {vec.tolist()}')
-            object.__setattr__(self, name, tuple(float(v) for v in vec))
+            object.__setattr__(self, name, as_tuple(name, getattr(self, name), 5, lower=0.0,
+                                                    strict=strict))
 
 
 class PdOuterLoop:

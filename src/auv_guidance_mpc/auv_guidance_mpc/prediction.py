@@ -36,19 +36,6 @@ __all__ = ['IncrementalModel', 'QuadraticCost', 'LinearConstraints', 'gain_matri
 _IDX_Q = 3  # pitch rate q in nu; theta_dot = q (row 4 of J is e_4 for every eta)
 
 
-def as_vector(name: str, value: Any, n: int) -> NDArray[np.float64]:
-    """Return ``value`` as a finite float array of shape (n,) or raise ValueError naming it."""
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f'{name}: expected {n} numbers, got {value!r}') from exc
-    if arr.shape != (n,):
-        raise ValueError(f'{name}: expected shape ({n},), got shape {arr.shape}')
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f'{name}: all entries must be finite, got {arr.tolist()}')
-    return arr
-
-
 def gain_matrix(Np: int, Nc: int) -> NDArray[np.float64]:
     """``G_ij = max(i - j, 0)``, i = 1..Np, j = 0..Nc-1 (spec 5.3), shape (Np, Nc)."""
     i = np.arange(1, Np + 1)[:, None]

@@ -23,6 +23,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from auv_msgs_py.contract import BODY_FRAME, THRUSTER_NAMES, WORLD_FRAME
 from auv_msgs_py.geometry import euler_to_quaternion, level_twist, quaternion_to_euler
 from auv_msgs_py.navigation import MAX_ROLL  # noqa: F401 (default bound of max_roll, re-exported)
+from auv_msgs_py.validation import as_vector, check_bound
 
 __all__ = [
     'MessageError', 'stamp_to_ns', 'ns_to_stamp', 'clock_msg', 'Navigation',
@@ -39,15 +40,6 @@ MAX_POSITION = 1e5        # [m]
 MAX_SPEED = 20.0          # [m/s]
 MAX_RATE = 10.0           # [rad/s]
 MAX_FORCE = 1e4           # [N] and [N m]
-
-
-def _bounded(name: str, values: NDArray[np.float64], limit: float, unit: str
-             ) -> NDArray[np.float64]:
-    worst = float(np.max(np.abs(values))) if values.size else 0.0
-    if worst > limit:
-        raise MessageError(f'{name}: |value| {worst:g} {unit} exceeds the plausible '
-                           f'{limit:g} {unit}')
-    return values
 
 
 class MessageError(ValueError):
@@ -71,12 +63,13 @@ def clock_msg(ns: int) -> Clock:
 
 
 def _finite(name: str, values: ArrayLike, n: int) -> NDArray[np.float64]:
-    arr = np.asarray(values, dtype=float)
-    if arr.shape != (n,):
-        raise MessageError(f'{name}: expected {n} values, got shape {arr.shape}')
-    if not np.all(np.isfinite(arr)):
-        raise MessageError(f'{name}: contains NaN or Inf: {arr.tolist()}')
-    return arr
+    return as_vector(name, values, n, error=MessageError)
+
+
+def _bounded(name: str, values: NDArray[np.float64], limit: float, unit: str
+             ) -> NDArray[np.float64]:
+    """The plausibility bound ``|value| <= limit`` of a decoded field."""
+    return check_bound(name, values, limit, unit=unit, error=MessageError)
 
 
 def _check_frame(name: str, got: str, expected: str) -> None:

@@ -35,6 +35,8 @@ from numba import njit
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from auv_msgs_py.validation import as_scalar, as_vector
+
 __all__ = [
     'THRUSTER_NAMES', 'MODES', 'ThrusterConfig', 'AllocationResult', 'ThrustAllocator',
     'allocation_matrix', 'allocation_inverse',
@@ -54,24 +56,11 @@ _LIMIT_TOL = 1e-9
 
 def _check_arm(name: str, value: float) -> float:
     """Return ``value`` [m] as float, or raise ValueError if it would make ``B_T`` singular."""
-    value = float(value)
-    if not (np.isfinite(value) and value > 0.0):
-        raise ValueError(
-            f'{name} must be a finite moment arm > 0 [m], got {value!r}; '
-            f'{name} <= 0 gives a singular allocation matrix (det B_T = -4 l_y l_z)')
-    return value
-
-
-def _per_thruster(name: str, value: ArrayLike) -> NDArray[np.float64]:
-    """``value`` as a finite float array of shape (5,), else ValueError naming ``name``."""
-    arr = np.asarray(value, dtype=float)
-    if arr.shape != (_N,):
-        raise ValueError(
-            f'{name} must have shape ({_N},), one entry per thruster {THRUSTER_NAMES}, '
-            f'got shape {arr.shape}')
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f'{name} must be finite, got {arr.tolist()}')
-    return arr
+    try:
+        return as_scalar(name, value, lower=0.0, strict=True, unit='m')
+    except ValueError as exc:
+        raise ValueError(f'{exc}; a moment arm <= 0 gives a singular allocation matrix '
+                         f'(det B_T = -4 l_y l_z)') from None
 
 
 def allocation_matrix(l_y: float = 0.8, l_z: float = 0.8) -> NDArray[np.float64]:
@@ -163,8 +152,8 @@ class ThrusterConfig:
     def __post_init__(self) -> None:
         object.__setattr__(self, 'l_y', _check_arm('l_y', self.l_y))
         object.__setattr__(self, 'l_z', _check_arm('l_z', self.l_z))
-        t_min = _per_thruster('t_min', self.t_min)
-        t_max = _per_thruster('t_max', self.t_max)
+        t_min = as_vector('t_min', self.t_min, _N, unit='N')
+        t_max = as_vector('t_max', self.t_max, _N, unit='N')
         for i, name in enumerate(THRUSTER_NAMES):
             if not t_min[i] < 0.0 < t_max[i]:
                 raise ValueError(
@@ -339,12 +328,7 @@ class ThrustAllocator:
         ValueError
             If ``tau`` does not have shape (5,) or has non-finite entries.
         """
-        tau = np.array(tau, dtype=float)
-        if tau.shape != (_N,):
-            raise ValueError(f'tau must have shape ({_N},) [N, N, N, N m, N m], '
-                             f'got shape {tau.shape}')
-        if not np.all(np.isfinite(tau)):
-            raise ValueError(f'tau must be finite, got {tau.tolist()}')
+        tau = as_vector('tau', tau, _N, unit='N, N, N, N m, N m')
         cfg = self._config
         thrust, achieved, saturated, scale = allocate_kernel(
             self._B, self._B_inv, self._lower, self._upper, self._enabled,

@@ -4,7 +4,7 @@
   with the moment bounds of section 2.9 (+-100 N m default, +-20 N m paper-literal preset).
 * :class:`VelocityControlResult`: what every velocity controller's ``step`` returns.
 * :class:`CommandPrefilter`: the first-order prefilter of the held guidance command (5.9).
-* Validation helpers (shape (5,), finite) raising :class:`ValueError` naming the argument,
+* :func:`step_inputs`, the validation of a ``step``'s arguments (:mod:`auv_msgs_py.validation`),
   the sign-preserving power ``sig(x)^a`` of section 0, and the conditional anti-windup freeze
   of section 7.5.
 
@@ -25,9 +25,11 @@ from numba import njit
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from auv_msgs_py.validation import as_dt, as_scalar, as_tuple, as_vector
+
 __all__ = [
-    'N_DOF', 'TauLimits', 'VelocityControlResult', 'CommandPrefilter', 'as_vector',
-    'as_dt', 'step_inputs', 'config_vector', 'config_scalar', 'sig', 'windup_freeze', 'FREEZE_TOL',
+    'N_DOF', 'TauLimits', 'VelocityControlResult', 'CommandPrefilter', 'step_inputs', 'sig',
+    'windup_freeze', 'FREEZE_TOL',
 ]
 
 #: Number of controlled degrees of freedom (u, v, w, q, r).
@@ -37,92 +39,7 @@ N_DOF = 5
 FREEZE_TOL = 1e-6
 
 
-# -- validation helpers ------------------------------------------------------------------------
-def as_vector(name: str, value: ArrayLike, n: int = N_DOF) -> NDArray[np.float64]:
-    """Return ``value`` as a finite float array of shape ``(n,)`` (a copy).
-
-    Parameters
-    ----------
-    name : str
-        Argument name used in the error message.
-    value : array_like
-        Candidate vector.
-    n : int
-        Expected length.
-
-    Raises
-    ------
-    ValueError
-        Not convertible to float, wrong shape, or a NaN / infinite entry.
-    """
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f'{name}: expected {n} numbers, got {value!r}') from exc
-    if arr.shape != (n,):
-        raise ValueError(f'{name}: expected shape ({n},), got shape {arr.shape}')
-    if not np.isfinite(arr).all():
-        raise ValueError(f'{name}: entries must be finite, got {arr.tolist()}')
-    return arr
-
-
-def as_dt(dt: Any) -> float:
-    """Validate a time step: a finite number > 0 [s]; raises ``ValueError`` naming ``dt``."""
-    try:
-        out = float(dt)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f'dt: expected a number of seconds, got {dt!r}') from exc
-    if not (math.isfinite(out) and out > 0.0):
-        raise ValueError(f'dt: must be a finite step > 0 s, got {out}')
-    return out
-
-
-def config_vector(name: str, value: Any, n: int = N_DOF, *, lower: float | None = 0.0,
-                  strict: bool = True) -> tuple[float, ...]:
-    """Validate a per-DOF configuration vector and return it as a tuple (hashable, frozen).
-
-    Parameters
-    ----------
-    name : str
-        Field name used in the error message.
-    value : array_like, shape (n,)
-        Candidate.
-    n : int
-        Expected length.
-    lower : float or None
-        Lower bound (``None``: no bound).
-    strict : bool
-        ``True``: entries must be ``> lower``; ``False``: ``>= lower``.
-
-    Raises
-    ------
-    ValueError
-        Wrong shape, non-finite entry, or an entry outside the range.
-    """
-    arr = as_vector(name, value, n)
-    if lower is not None:
-        bad = arr <= lower if strict else arr < lower
-        if np.any(bad):
-            rel = '>' if strict else '>='
-            raise ValueError(f'{name}: every entry must be {rel} {lower:g}, got {arr.tolist()}')
-    return tuple(float(x) for x in arr)
-
-
-def config_scalar(name: str, value: Any, *, lower: float | None = 0.0,
-                  strict: bool = True) -> float:
-    """Validate a scalar configuration value (finite, ``> lower`` or ``>= lower``)."""
-    try:
-        out = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f'{name}: expected a number, got {value!r}') from exc
-    if not math.isfinite(out):
-        raise ValueError(f'{name}: must be finite, got {out}')
-    if lower is not None and (out <= lower if strict else out < lower):
-        rel = '>' if strict else '>='
-        raise ValueError(f'{name}: must be {rel} {lower:g}, got {out}')
-    return out
-
-
+# -- step arguments ----------------------------------------------------------------------------
 def step_inputs(dt: Any, eta: ArrayLike, nu: ArrayLike, v_d: ArrayLike, v_d_dot: ArrayLike,
                 tau_applied: ArrayLike | None = None
                 ) -> tuple[float, NDArray[np.float64], NDArray[np.float64], NDArray[np.float64],
@@ -133,9 +50,9 @@ def step_inputs(dt: Any, eta: ArrayLike, nu: ArrayLike, v_d: ArrayLike, v_d_dot:
     (``tau_applied`` stays ``None`` when not given). Raises ``ValueError`` naming the first
     offending argument.
     """
-    return (as_dt(dt), as_vector('eta', eta), as_vector('nu', nu), as_vector('v_d', v_d),
-            as_vector('v_d_dot', v_d_dot),
-            None if tau_applied is None else as_vector('tau_applied', tau_applied))
+    return (as_dt(dt), as_vector('eta', eta, N_DOF), as_vector('nu', nu, N_DOF),
+            as_vector('v_d', v_d, N_DOF), as_vector('v_d_dot', v_d_dot, N_DOF),
+            None if tau_applied is None else as_vector('tau_applied', tau_applied, N_DOF))
 
 
 # -- small maths ---------------------------------------------------------------------------------
@@ -229,8 +146,8 @@ class TauLimits:
     tau_min: tuple[float, ...] = _TAU_MIN
 
     def __post_init__(self) -> None:
-        hi = config_vector('tau_max', self.tau_max, lower=None)
-        lo = config_vector('tau_min', self.tau_min, lower=None)
+        hi = as_tuple('tau_max', self.tau_max, N_DOF)
+        lo = as_tuple('tau_min', self.tau_min, N_DOF)
         if not all(a < b for a, b in zip(lo, hi, strict=True)):
             raise ValueError(
                 f'tau_min: every entry must be < tau_max, got tau_min={list(lo)}, '
@@ -326,12 +243,12 @@ class CommandPrefilter:
     """
 
     def __init__(self, T_f: float = 0.25) -> None:
-        self.T_f = config_scalar('T_f', T_f, lower=0.0, strict=False)
+        self.T_f = as_scalar('T_f', T_f, lower=0.0)
         self._v = np.zeros(N_DOF)
 
     def reset(self, v0: ArrayLike = (0.0,) * N_DOF) -> None:
         """Set the filter state to ``v0`` (5,) [m/s, rad/s] (e.g. the measured velocity)."""
-        self._v = as_vector('v0', v0)
+        self._v = as_vector('v0', v0, N_DOF)
 
     @property
     def state(self) -> NDArray[np.float64]:
@@ -354,7 +271,7 @@ class CommandPrefilter:
             Filtered command [m/s, rad/s] and its derivative [m/s^2, rad/s^2] at this instant.
         """
         dt = as_dt(dt)
-        v_d = as_vector('v_d', v_d)
+        v_d = as_vector('v_d', v_d, N_DOF)
         if self.T_f == 0.0:
             self._v = v_d.copy()
             return v_d, np.zeros(N_DOF)

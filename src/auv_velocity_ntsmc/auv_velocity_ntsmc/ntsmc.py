@@ -50,9 +50,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from auv_dynamics.model import forces_kernel, VehicleModel
+from auv_msgs_py.validation import as_scalar, as_tuple
 from auv_velocity_ntsmc.common import (
-    config_scalar,
-    config_vector,
     freeze_kernel,
     N_DOF,
     sig_kernel,
@@ -230,12 +229,10 @@ class NtsmcConfig:
             raise ValueError(
                 f'alpha/beta: must lie in (1, 2) for a non-singular terminal surface, got '
                 f'{self.alpha}/{self.beta} = {ratio:.4g}')
-        object.__setattr__(self, 'delta', config_vector('delta', self.delta))
-        object.__setattr__(self, 'K', config_vector('K', self.K))
-        object.__setattr__(self, 'kappa', config_vector('kappa', self.kappa, strict=False))
-        object.__setattr__(self, 'gamma', config_scalar('gamma', self.gamma))
-        object.__setattr__(self, 'eps_max',
-                           config_vector('eps_max', self.eps_max, strict=False))
+        for name, strict in (('delta', True), ('K', True), ('kappa', False), ('eps_max', False)):
+            object.__setattr__(self, name, as_tuple(name, getattr(self, name), N_DOF, lower=0.0,
+                                                    strict=strict))
+        object.__setattr__(self, 'gamma', as_scalar('gamma', self.gamma, lower=0.0, strict=True))
         if not isinstance(self.limits, TauLimits):
             raise ValueError(f'limits: expected TauLimits, got {type(self.limits).__name__}')
         lz = self.linear_zone

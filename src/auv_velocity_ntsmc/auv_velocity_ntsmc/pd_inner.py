@@ -25,9 +25,8 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from auv_msgs_py.validation import as_scalar, as_tuple
 from auv_velocity_ntsmc.common import (
-    config_scalar,
-    config_vector,
     N_DOF,
     step_inputs,
     TauLimits,
@@ -59,9 +58,10 @@ class PdConfig:
     limits: TauLimits = field(default_factory=TauLimits)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, 'K_Pv', config_vector('K_Pv', self.K_Pv))
-        object.__setattr__(self, 'K_Dv', config_vector('K_Dv', self.K_Dv, strict=False))
-        object.__setattr__(self, 'T_d', config_scalar('T_d', self.T_d))
+        for name, strict in (('K_Pv', True), ('K_Dv', False)):
+            object.__setattr__(self, name, as_tuple(name, getattr(self, name), N_DOF, lower=0.0,
+                                                    strict=strict))
+        object.__setattr__(self, 'T_d', as_scalar('T_d', self.T_d, lower=0.0, strict=True))
         if not isinstance(self.limits, TauLimits):
             raise ValueError(f'limits: expected TauLimits, got {type(self.limits).__name__}')
 

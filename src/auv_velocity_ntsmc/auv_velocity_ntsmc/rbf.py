@@ -55,7 +55,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.cluster.vq import kmeans2
 
-from auv_velocity_ntsmc.common import as_dt, as_vector, config_scalar, config_vector, N_DOF
+from auv_msgs_py.validation import as_dt, as_scalar, as_tuple, as_vector
+from auv_velocity_ntsmc.common import N_DOF
 
 __all__ = ['RbfConfig', 'RbfCompensator', 'diagonal_centres', 'kmeans_centres', 'RBF_LAWS',
            'RBF_SIGNALS', 'N_INPUT']
@@ -273,18 +274,17 @@ class RbfConfig:
         if isinstance(self.n, bool) or int(self.n) != self.n or self.n < 1:
             raise ValueError(f'n: must be an integer >= 1, got {self.n!r}')
         object.__setattr__(self, 'n', int(self.n))
-        object.__setattr__(self, 'sigma_h', config_scalar('sigma_h', self.sigma_h))
-        object.__setattr__(self, 'gamma_w', config_vector('gamma_w', self.gamma_w))
-        object.__setattr__(self, 'lambda_sigma',
-                           config_scalar('lambda_sigma', self.lambda_sigma, strict=False))
+        for name, strict in (('sigma_h', True), ('lambda_sigma', False), ('w_max', True)):
+            object.__setattr__(self, name, as_scalar(name, getattr(self, name), lower=0.0,
+                                                     strict=strict))
+        for name in ('gamma_w', 'v_max', 'dv_max'):
+            object.__setattr__(self, name, as_tuple(name, getattr(self, name), N_DOF, lower=0.0,
+                                                    strict=True))
         if self.law not in RBF_LAWS:
             raise ValueError(f'law: expected one of {RBF_LAWS}, got {self.law!r}')
-        object.__setattr__(self, 'w_max', config_scalar('w_max', self.w_max))
         object.__setattr__(self, 'enabled', bool(self.enabled))
         if self.signal not in RBF_SIGNALS:
             raise ValueError(f'signal: expected one of {RBF_SIGNALS}, got {self.signal!r}')
-        object.__setattr__(self, 'v_max', config_vector('v_max', self.v_max))
-        object.__setattr__(self, 'dv_max', config_vector('dv_max', self.dv_max))
         if self.centres is not None:
             c = np.asarray(self.centres, dtype=float)
             if c.shape != (self.n, N_INPUT) or not np.all(np.isfinite(c)):
@@ -329,7 +329,7 @@ class RbfCompensator:
         if not isinstance(config, RbfConfig):
             raise ValueError(f'config: expected RbfConfig, got {type(config).__name__}')
         self.config = config
-        self._m = np.array(config_vector('m_hat', m_hat))
+        self._m = np.array(as_tuple('m_hat', m_hat, N_DOF, lower=0.0, strict=True))
         self._c = config.centre_array
         self._inv_2s2 = 1.0 / (2.0 * config.sigma_h ** 2)
         self._neg_inv_2s2 = -self._inv_2s2          # -(q) * a == q * (-a), bit for bit
@@ -429,7 +429,7 @@ class RbfCompensator:
         if h.shape != (self.config.n,) or not np.isfinite(h).all():
             raise ValueError(f'h: expected finite entries of shape ({self.config.n},), got '
                              f'shape {h.shape}')
-        self._update(as_dt(dt), h, self._gamma * as_vector('y', y), freeze_mask)
+        self._update(as_dt(dt), h, self._gamma * as_vector('y', y, N_DOF), freeze_mask)
 
     def _update(self, dt: float, h: NDArray[np.float64], rate: NDArray[np.float64],
                 freeze: NDArray[np.bool_] | None) -> None:

@@ -24,9 +24,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from auv_dynamics.model import VehicleModel
+from auv_msgs_py.validation import as_scalar, as_tuple
 from auv_velocity_ntsmc.common import (
-    config_scalar,
-    config_vector,
     N_DOF,
     step_inputs,
     TauLimits,
@@ -65,12 +64,11 @@ class SmcConfig:
     limits: TauLimits = field(default_factory=TauLimits)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, 'Lambda_s', config_vector('Lambda_s', self.Lambda_s))
-        object.__setattr__(self, 'K', config_vector('K', self.K))
-        object.__setattr__(self, 'kappa', config_vector('kappa', self.kappa, strict=False))
-        object.__setattr__(self, 'phi', config_scalar('phi', self.phi))
-        object.__setattr__(self, 'eps_max',
-                           config_vector('eps_max', self.eps_max, strict=False))
+        for name, strict in (('Lambda_s', True), ('K', True), ('kappa', False),
+                             ('eps_max', False)):
+            object.__setattr__(self, name, as_tuple(name, getattr(self, name), N_DOF, lower=0.0,
+                                                    strict=strict))
+        object.__setattr__(self, 'phi', as_scalar('phi', self.phi, lower=0.0, strict=True))
         if not isinstance(self.limits, TauLimits):
             raise ValueError(f'limits: expected TauLimits, got {type(self.limits).__name__}')
 

@@ -47,7 +47,7 @@ def _vehicle():
 def plant_results() -> dict[str, np.ndarray]:
     """RK4 trajectories under a fixed thrust sequence (current and wrench held per step)."""
     from auv_dynamics.plant import Plant
-    from auv_thrust_alloc.allocation import allocation_matrix
+    from auv_dynamics.thrusters import allocation_matrix
 
     truth, _ = _vehicle()
     B = allocation_matrix(0.8, 0.8)

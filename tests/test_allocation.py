@@ -9,12 +9,12 @@ import numpy as np
 from numpy.testing import assert_allclose, assert_array_equal
 import pytest
 
+from auv_dynamics.thrusters import allocation_matrix
+from auv_msgs_py.contract import THRUSTER_NAMES
 from auv_thrust_alloc.allocation import (
     allocation_inverse,
-    allocation_matrix,
     MODES,
     ThrustAllocator,
-    THRUSTER_NAMES,
     ThrusterConfig,
 )
 

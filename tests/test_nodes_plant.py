@@ -8,7 +8,8 @@ import pytest
 from auv_dynamics.disturbance import make_disturbance
 from auv_dynamics.params import VehicleParams
 from auv_dynamics.plant import Plant
-from auv_thrust_alloc.allocation import allocation_matrix, ThrustAllocator
+from auv_dynamics.thrusters import allocation_matrix
+from auv_thrust_alloc.allocation import ThrustAllocator
 
 pytestmark = pytest.mark.graph
 

@@ -1,17 +1,12 @@
-"""Thrust <-> PWM mapping of auv_thrust_alloc.pwm against analytic cases."""
+"""Thrust <-> PWM mapping (auv_dynamics.thrust_table, auv_thrust_alloc.pwm) against analytic
+cases."""
 
 from graph_util import ROOT
 import numpy as np
 import pytest
 
-from auv_thrust_alloc.pwm import (
-    load_table,
-    PwmMap,
-    slew,
-    table_from_mapping,
-    through_table,
-    ThrustTable,
-)
+from auv_dynamics.thrust_table import load_table, table_from_mapping, through_table, ThrustTable
+from auv_thrust_alloc.pwm import PwmMap, slew
 
 T200 = ROOT / 'config' / 'thrusters_t200_16v.yaml'
 

@@ -168,9 +168,8 @@ def test_realtime_bag_replays_through_the_plant_library(realtime_run, report):
     recorded inputs, within 1e-9; and the run lasts exactly its duration of ROS time."""
     from auv_bringup.bag_io import read_bag
     from auv_dynamics.kinematics import ssa
+    from auv_dynamics.thrusters import allocation_matrix, thruster_geometry
     from auv_msgs_py.shared import default_config_path
-    from auv_thrust_alloc.allocation import allocation_matrix
-    from auv_thrust_alloc.node_config import thruster_config
 
     out, record = realtime_run
     bag = read_bag(out / 'bag')
@@ -180,7 +179,7 @@ def test_realtime_bag_replays_through_the_plant_library(realtime_run, report):
     wrenches = _by_stamp(bag['/auv/disturbance/wrench'], 'wrench5')
     params, thr = load_vehicle_file(bag.manifest()['node_parameters']['plant']['vehicle_file']
                                     or default_config_path('auv_dynamics', 'vehicle.yaml'))
-    geometry = thruster_config(thr)
+    geometry = thruster_geometry(thr)
     B = allocation_matrix(geometry.l_y, geometry.l_z)
     lo, hi = np.asarray(geometry.t_min), np.asarray(geometry.t_max)
     f = status.fields

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 import yaml
 
+from auv_dynamics.thrust_table import load_table
 from auv_thrust_alloc.driver_config import PARAMS
-from auv_thrust_alloc.pwm import load_table
 from auv_thrust_alloc.pwm_backends import parse_record
 
 T200 = load_table(str(ROOT / 'config' / 'thrusters_t200_16v.yaml'))

@@ -38,6 +38,8 @@ from auv_dynamics.disturbance_config import spec_from_params
 from auv_dynamics.params import load_vehicle_file
 from auv_dynamics.plant import PitchLimitExceeded, Plant
 from auv_dynamics.plant_config import PARAMS as PLANT_PARAMS
+from auv_dynamics.thrust_table import load_table
+from auv_dynamics.thrusters import thruster_geometry, ThrusterModel
 from auv_guidance_mpc.core import GuidanceCore, MODES
 from auv_guidance_mpc.node_config import PARAMS as GUIDANCE_PARAMS
 from auv_guidance_mpc.node_config import settings_from_params as guidance_settings
@@ -47,10 +49,9 @@ from auv_msgs_py.navigation import RollMonitor
 from auv_msgs_py.params import ParamSpec
 from auv_msgs_py.qos import qos_for
 from auv_msgs_py.shared import default_config_path
-from auv_thrust_alloc.allocation import allocation_matrix, AllocationResult
-from auv_thrust_alloc.node_config import allocator_from_params, status_fields, thruster_config
+from auv_thrust_alloc.allocation import AllocationResult
+from auv_thrust_alloc.node_config import allocator_from_params, status_fields
 from auv_thrust_alloc.node_config import PARAMS as ALLOC_PARAMS
-from auv_thrust_alloc.pwm import load_table, through_table
 from auv_velocity_ntsmc.core import VelocityCore
 from auv_velocity_ntsmc.node_config import PARAMS as VELOCITY_PARAMS
 from auv_velocity_ntsmc.node_config import settings_from_params as velocity_settings
@@ -101,12 +102,10 @@ def run_inprocess(params: dict[str, dict[str, Any]], bag: str | pathlib.Path | N
     vehicle_file = plant_cfg['vehicle_file'] or default_config_path('auv_dynamics',
                                                                     'vehicle.yaml')
     truth, thrusters = load_vehicle_file(vehicle_file)
-    geometry = thruster_config(thrusters)
     plant = Plant(truth, dt=plant_cfg['dt'], substeps=plant_cfg['substeps'],
                   eta0=plant_cfg['initial_pose'], nu0=plant_cfg['initial_velocity'])
-    B = allocation_matrix(geometry.l_y, geometry.l_z)
-    t_lo, t_hi = np.asarray(geometry.t_min), np.asarray(geometry.t_max)
     table = load_table(plant_cfg['thruster_table']) if plant_cfg['thruster_table'] else None
+    thruster_model = ThrusterModel(thruster_geometry(thrusters), table)
     disturbance = make_disturbance(spec_from_params(with_defaults(DIST_PARAMS,
                                                                   params['disturbance'])))
     guidance = GuidanceCore(guidance_settings(with_defaults(GUIDANCE_PARAMS,
@@ -181,10 +180,7 @@ def run_inprocess(params: dict[str, dict[str, Any]], bag: str | pathlib.Path | N
             if n == steps:       # the graph answers the last state too; the plant stops
                 break
             try:
-                applied = np.clip(thrust, t_lo, t_hi)
-                if table is not None:                # optional: the thrusters' real limits
-                    applied = through_table(table, applied)
-                plant.step(B @ applied, sample.current_ned, sample.wrench)
+                plant.step(thruster_model.apply(thrust)[1], sample.current_ned, sample.wrench)
             except (PitchLimitExceeded, FloatingPointError) as exc:
                 lost = f'simulation lost: {exc}'       # as the plant node ends its run
                 break

@@ -22,7 +22,7 @@ PARAMS = (
               'nu(0) over ground = [u, v, w, q, r] [m/s, rad/s]', read_only=True),
     ParamSpec('duration', 100.0, 'simulated time after which the run ends, 0 = never [s]',
               (0.0, 1e7), read_only=True),
-    ParamSpec('thruster_table', '', 'thrust-vs-PWM table file (auv_thrust_alloc.pwm): the '
+    ParamSpec('thruster_table', '', 'thrust-vs-PWM table file (auv_dynamics.thrust_table): the '
               'thrust applied is the setpoint through the table, so a simulation sees what the '
               "thrusters can give (empty: off, the vehicle's limits only)", read_only=True),
     ParamSpec('input_timeout', 0.1, 'realtime: a setpoint whose stamp is older than this counts '

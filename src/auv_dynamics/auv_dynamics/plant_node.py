@@ -58,6 +58,8 @@ from std_msgs.msg import Bool, Float64MultiArray
 from auv_dynamics.params import ConfigError, load_vehicle_file
 from auv_dynamics.plant import PitchLimitExceeded, Plant
 from auv_dynamics.plant_config import PARAMS
+from auv_dynamics.thrust_table import load_table
+from auv_dynamics.thrusters import thruster_geometry, ThrusterModel
 from auv_msgs_py import conversions as cv
 from auv_msgs_py.contract import DEFAULT_NAMESPACE
 from auv_msgs_py.diagnostics import ERROR, STALL_ERROR_PERIODS, WARN
@@ -73,9 +75,6 @@ from auv_msgs_py.node_runtime import (
 from auv_msgs_py.params import declare, values
 from auv_msgs_py.qos import qos_for
 from auv_msgs_py.shared import default_config_path
-from auv_thrust_alloc.allocation import allocation_matrix
-from auv_thrust_alloc.node_config import thruster_config
-from auv_thrust_alloc.pwm import load_table, through_table
 
 
 class PlantNode(Node):
@@ -91,21 +90,19 @@ class PlantNode(Node):
         path = cfg['vehicle_file'] or default_config_path('auv_dynamics', 'vehicle.yaml')
         try:
             params, thr = load_vehicle_file(path)
-            thrusters = thruster_config(thr)
-            self.thrust_table = (load_table(cfg['thruster_table']) if cfg['thruster_table']
-                                 else None)           # optional: the thrusters' real limits
+            table = (load_table(cfg['thruster_table']) if cfg['thruster_table']
+                     else None)                       # optional: the thrusters' real limits
+            self.thrusters = ThrusterModel(thruster_geometry(thr), table)
             self.plant = Plant(params, dt=cfg['dt'], substeps=cfg['substeps'],
                                eta0=cfg['initial_pose'], nu0=cfg['initial_velocity'])
         except (ConfigError, ValueError, TypeError) as exc:
             raise StartupError(f'plant: {exc}') from None
         self.cfg = cfg
-        self.B = allocation_matrix(thrusters.l_y, thrusters.l_z)
-        self.t_min = np.asarray(thrusters.t_min)
-        self.t_max = np.asarray(thrusters.t_max)
         self.dt_ns = time_to_ns(cfg['dt'])
         self.step_index = 0
         self.progress_every = max(1, int(round(5.0 / cfg['dt'])))   # log every 5 s sim time
-        self.thrust = np.zeros(5)
+        self.thrust = np.zeros(5)                   # applied: the setpoint through the model
+        self.tau_thrust = np.zeros(5)               # B_T @ thrust [N, N m]
         self.thrust_ns: int | None = None           # stamp of the setpoint in use
         self.setpoint_watch = (InputWatchdog(self, cfg['input_timeout'], 'setpoint',
                                              'zero thrust (safe output)')
@@ -171,9 +168,7 @@ class PlantNode(Node):
         self.diag.arrived('setpoint', ns)
         if self.setpoint_watch is not None and not self.setpoint_watch.fresh(ns):
             return                                  # realtime: too old to apply
-        self.thrust = np.clip(thrust, self.t_min, self.t_max)
-        if self.thrust_table is not None:
-            self.thrust = through_table(self.thrust_table, self.thrust)
+        self.thrust, self.tau_thrust = self.thrusters.apply(thrust)
         self.thrust_ns = ns
         self.try_advance()
 
@@ -263,9 +258,8 @@ class PlantNode(Node):
                 self.get_logger().warning(f'{pub.topic_name}: not all subscribers acknowledged')
 
     def advance(self) -> None:
-        tau = self.B @ self.thrust
         try:
-            self.plant.step(tau, self.current, self.wrench)
+            self.plant.step(self.tau_thrust, self.current, self.wrench)
         except (PitchLimitExceeded, FloatingPointError) as exc:
             self.get_logger().fatal(f'simulation lost: {exc}')
             raise RunFinished(1) from None
@@ -288,7 +282,7 @@ class PlantNode(Node):
                                       'last tick): tick skipped', throttle_duration_sec=1.0)
             return
         if not self.setpoint_watch.poll(now):
-            self.thrust = np.zeros(5)
+            self.thrust, self.tau_thrust = np.zeros(5), np.zeros(5)
             self.thrust_ns = None
         margin = self.cfg['realtime.overrun_margin']
         if elapsed_ns > self.dt_ns + time_to_ns(margin) and not last:
@@ -299,7 +293,7 @@ class PlantNode(Node):
                 f'{self.overruns} so far', throttle_duration_sec=1.0)
         elapsed = elapsed_ns / 1e9
         try:
-            self.plant.advance(elapsed, self.B @ self.thrust, self.current, self.wrench)
+            self.plant.advance(elapsed, self.tau_thrust, self.current, self.wrench)
         except (PitchLimitExceeded, FloatingPointError) as exc:
             self.get_logger().fatal(f'simulation lost: {exc}')
             raise RunFinished(1) from None

@@ -1,14 +1,8 @@
 """Thrust allocation of the five-thruster AUV (MODEL_SPEC section 4, paper eq. 7).
 
-Thrusters, in the fixed order of :data:`THRUSTER_NAMES`, ``T = [T_x, T_y1, T_y2, T_z1, T_z2]``
-[N]:
-
-* ``T_x``  surge thruster on the centre line, force along +x_b;
-* ``T_y1`` / ``T_y2`` sway thrusters at ``x = +l_y`` / ``x = -l_y``, force along +y_b;
-* ``T_z1`` / ``T_z2`` heave thrusters at ``x = +l_z`` / ``x = -l_z``, force along +z_b (down).
-
-The generalised force is ``tau = B_T T`` with ``tau = [X, Y, Z, M, N]`` [N, N, N, N m, N m]
-(spec 4.1). ``B_T`` is invertible for ``l_y, l_z > 0`` (``det B_T = -4 l_y l_z``, spec 4.2).
+The thrusters, their order ``T = [T_x, T_y1, T_y2, T_z1, T_z2]`` [N], the geometry and
+``tau = B_T T`` are those of :mod:`auv_dynamics.thrusters` (spec 4.1), where the plant's
+thruster model lives; this module inverts ``B_T`` (``det B_T = -4 l_y l_z``, spec 4.2).
 
 Each thruster saturates at ``[t_min, t_max]`` (paper: [-90, 135] N). Three ways to map a
 requested ``tau`` onto the box (spec 4.4 step 2):
@@ -35,15 +29,14 @@ from numba import njit
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from auv_msgs_py.validation import as_scalar, as_vector
+from auv_dynamics.thrusters import allocation_matrix, check_arm, T_MAX, T_MIN, ThrusterGeometry
+from auv_msgs_py.contract import THRUSTER_NAMES
+from auv_msgs_py.validation import as_vector
 
 __all__ = [
-    'THRUSTER_NAMES', 'MODES', 'ThrusterConfig', 'AllocationResult', 'ThrustAllocator',
-    'allocation_matrix', 'allocation_inverse',
+    'MODES', 'ThrusterConfig', 'AllocationResult', 'ThrustAllocator',
+    'allocation_inverse',
 ]
-
-#: Thruster order of every thrust vector ``T`` (spec 4.1).
-THRUSTER_NAMES = ('surge', 'sway_fwd', 'sway_aft', 'heave_fwd', 'heave_aft')
 
 #: Saturation modes accepted by :class:`ThrusterConfig`.
 MODES = ('clip', 'scale', 'priority')
@@ -52,44 +45,6 @@ _N = len(THRUSTER_NAMES)
 
 #: Slack when deciding whether a thrust is at or beyond a limit [N].
 _LIMIT_TOL = 1e-9
-
-
-def _check_arm(name: str, value: float) -> float:
-    """Return ``value`` [m] as float, or raise ValueError if it would make ``B_T`` singular."""
-    try:
-        return as_scalar(name, value, lower=0.0, strict=True, unit='m')
-    except ValueError as exc:
-        raise ValueError(f'{exc}; a moment arm <= 0 gives a singular allocation matrix '
-                         f'(det B_T = -4 l_y l_z)') from None
-
-
-def allocation_matrix(l_y: float = 0.8, l_z: float = 0.8) -> NDArray[np.float64]:
-    """Thrust configuration matrix ``B_T`` of spec 4.1 (paper eq. 7, signs restored).
-
-    Parameters
-    ----------
-    l_y, l_z : float
-        Longitudinal arms of the sway and heave thruster pairs [m], both > 0.
-
-    Returns
-    -------
-    ndarray, shape (5, 5)
-        ``tau = B_T @ T``; rows ``[X, Y, Z, M, N]`` [N, N, N, N m, N m], columns in the order
-        of :data:`THRUSTER_NAMES` [N].
-
-    Raises
-    ------
-    ValueError
-        If an arm is not finite and > 0 (singular allocation matrix).
-    """
-    l_y, l_z = _check_arm('l_y', l_y), _check_arm('l_z', l_z)
-    return np.array([
-        [1.0, 0.0, 0.0, 0.0, 0.0],
-        [0.0, 1.0, 1.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, 1.0, 1.0],
-        [0.0, 0.0, 0.0, -l_z, l_z],
-        [0.0, l_y, -l_y, 0.0, 0.0],
-    ])
 
 
 def allocation_inverse(l_y: float = 0.8, l_z: float = 0.8) -> NDArray[np.float64]:
@@ -111,7 +66,7 @@ def allocation_inverse(l_y: float = 0.8, l_z: float = 0.8) -> NDArray[np.float64
     ValueError
         If an arm is not finite and > 0 (singular allocation matrix).
     """
-    l_y, l_z = _check_arm('l_y', l_y), _check_arm('l_z', l_z)
+    l_y, l_z = check_arm('l_y', l_y), check_arm('l_z', l_z)
     ky, kz = 0.5 / l_y, 0.5 / l_z
     return np.array([
         [1.0, 0.0, 0.0, 0.0, 0.0],
@@ -144,23 +99,15 @@ class ThrusterConfig:
 
     l_y: float = 0.8
     l_z: float = 0.8
-    t_min: tuple[float, ...] = (-90.0,) * _N
-    t_max: tuple[float, ...] = (135.0,) * _N
+    t_min: tuple[float, ...] = (T_MIN,) * _N
+    t_max: tuple[float, ...] = (T_MAX,) * _N
     mode: str = 'priority'
     enabled: tuple[bool, ...] = (True,) * _N
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, 'l_y', _check_arm('l_y', self.l_y))
-        object.__setattr__(self, 'l_z', _check_arm('l_z', self.l_z))
-        t_min = as_vector('t_min', self.t_min, _N, unit='N')
-        t_max = as_vector('t_max', self.t_max, _N, unit='N')
-        for i, name in enumerate(THRUSTER_NAMES):
-            if not t_min[i] < 0.0 < t_max[i]:
-                raise ValueError(
-                    f'thruster {i} ({name!r}) needs t_min[{i}] < 0 < t_max[{i}] [N], '
-                    f'got t_min[{i}] = {t_min[i]}, t_max[{i}] = {t_max[i]}')
-        object.__setattr__(self, 't_min', tuple(t_min.tolist()))
-        object.__setattr__(self, 't_max', tuple(t_max.tolist()))
+        geometry = ThrusterGeometry(self.l_y, self.l_z, self.t_min, self.t_max)  # validates
+        for name in ('l_y', 'l_z', 't_min', 't_max'):
+            object.__setattr__(self, name, getattr(geometry, name))
         if self.mode not in MODES:
             raise ValueError(f'mode must be one of {MODES}, got {self.mode!r}')
         enabled = tuple(self.enabled)

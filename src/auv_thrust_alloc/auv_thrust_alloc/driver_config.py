@@ -8,12 +8,13 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+from auv_dynamics.thrust_table import load_table, ThrustTable
 from auv_msgs_py.config_io import load_yaml, section
 from auv_msgs_py.params import ParamSpec
 from auv_msgs_py.shared import default_config_path
 
 from .node_config import AUTOSTART, thruster_config
-from .pwm import load_table, PwmMap, ThrustTable
+from .pwm import PwmMap
 
 __all__ = ['PARAMS', 'DEFAULT_TABLE', 'tables_from_params', 'pwm_map_from_params']
 

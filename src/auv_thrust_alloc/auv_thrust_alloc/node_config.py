@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from auv_dynamics.thrusters import thruster_geometry
 from auv_msgs_py.params import ParamSpec
 
 from .allocation import AllocationResult, ThrustAllocator, ThrusterConfig
@@ -38,12 +39,10 @@ PARAMS = (
 
 
 def thruster_config(thrusters: Mapping[str, Any], **kwargs: Any) -> ThrusterConfig:
-    """:class:`ThrusterConfig` from the ``thrusters`` section of ``vehicle.yaml``."""
-    unknown = sorted(set(thrusters) - {'l_y', 'l_z', 't_min', 't_max'})
-    if unknown:
-        raise ValueError(f'thrusters: unknown key(s) {unknown}; allowed: l_y, l_z, t_min, '
-                         't_max')
-    return ThrusterConfig(**dict(thrusters), **kwargs)
+    """:class:`ThrusterConfig` from the ``thrusters`` section of ``vehicle.yaml`` (read by
+    :func:`auv_dynamics.thrusters.thruster_geometry`) and the allocator's own settings."""
+    geometry = thruster_geometry(thrusters)
+    return ThrusterConfig(geometry.l_y, geometry.l_z, geometry.t_min, geometry.t_max, **kwargs)
 
 
 def allocator_from_params(cfg: Mapping[str, Any],

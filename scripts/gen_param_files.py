@@ -15,7 +15,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 for pkg in (ROOT / 'src').iterdir():
     sys.path.insert(0, str(pkg))
 
-from auv_bringup.node_tables import NODE_TABLES  # noqa: E402
+from auv_bringup.node_param_tables import NODE_TABLES  # noqa: E402
 
 
 def render(node: str, specs) -> str:

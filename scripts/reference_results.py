@@ -39,7 +39,7 @@ RUN_SECONDS = 10.0
 
 def _vehicle():
     from auv_dynamics.params import load_vehicle_file
-    from auv_msgs_py.shared import default_config_path
+    from auv_msgs_py.install_paths import default_config_path
 
     return load_vehicle_file(default_config_path('auv_dynamics', 'vehicle.yaml'))
 
@@ -94,7 +94,7 @@ def _inputs(n: int) -> tuple[np.ndarray, ...]:
 def velocity_results() -> dict[str, np.ndarray]:
     """NTSMC + RBF (two laws), SMC and PD on a fixed input sequence."""
     from auv_dynamics.model import VehicleModel
-    from auv_velocity_ntsmc.common import TauLimits
+    from auv_velocity_ntsmc.limits import TauLimits
     from auv_velocity_ntsmc.ntsmc import NtsmcConfig, NtsmcController
     from auv_velocity_ntsmc.rbf import RbfConfig
 
@@ -130,7 +130,7 @@ def velocity_results() -> dict[str, np.ndarray]:
 def _core_results(eta, nu, v_d) -> dict[str, np.ndarray]:
     from auv_bringup.inprocess import with_defaults
     from auv_bringup.scenario import load_controller, load_scenario, node_parameters
-    from auv_msgs_py.shared import default_config_path
+    from auv_msgs_py.install_paths import default_config_path
     from auv_velocity_ntsmc.core import VelocityCore
     from auv_velocity_ntsmc.node_config import PARAMS, settings_from_params
 

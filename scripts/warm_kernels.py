@@ -58,9 +58,10 @@ def warm_allocation() -> None:
 
 def warm_velocity(params) -> None:
     from auv_dynamics.model import VehicleModel
-    from auv_velocity_ntsmc.common import sig, windup_freeze
     from auv_velocity_ntsmc.ntsmc import NtsmcConfig, NtsmcController
     from auv_velocity_ntsmc.rbf import RbfConfig
+    from auv_velocity_ntsmc.sig import sig
+    from auv_velocity_ntsmc.windup import windup_freeze
 
     sig(np.ones(5), 0.5)
     windup_freeze(np.ones(5), -np.ones(5))

@@ -90,7 +90,7 @@ def test_the_node_executables_are_found():
 @pytest.mark.parametrize('exe', NODE_EXECUTABLES)
 def test_nodes_leave_the_discovery_range_alone(exe):
     modules = _closure(ENTRIES[exe])
-    assert 'auv_msgs_py.node_runtime' in modules          # the closure reaches run_node
+    assert 'auv_msgs_py.node_main' in modules          # the closure reaches run_node
     hits = [h for path in modules.values() for h in _writes_variable(path)]
     assert not hits, f'{exe}: node code names {VAR} (it must leave it to the user): {hits}'
 

@@ -23,9 +23,8 @@ class Driver:
         from rclpy.node import Node
 
         from auv_msgs_py import conversions as cv
-        from auv_msgs_py.contract import topic
+        from auv_msgs_py.contract import message_class, topic
         from auv_msgs_py.qos import qos_for
-        from auv_msgs_py.shared import message_class
 
         self.cv = cv
         self.node = Node('ctrl_driver', context=ctx)

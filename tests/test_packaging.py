@@ -101,7 +101,7 @@ def test_libraries_do_not_import_rclpy(module):
 
 
 def test_staleness_policy():
-    from auv_msgs_py.node_runtime import Freshness, Staleness
+    from auv_msgs_py.input_guards import Freshness, Staleness
 
     w = Staleness(0.05)
     assert not w.check(10**9)                   # no input yet: nothing to time out
@@ -116,7 +116,7 @@ def test_staleness_policy():
 
 
 def test_staleness_judges_the_age_of_the_data():
-    from auv_msgs_py.node_runtime import Freshness, Staleness
+    from auv_msgs_py.input_guards import Freshness, Staleness
 
     s = 1_700_000_000_000_000_000                # a ROS time [ns]
     w = Staleness(0.017)
@@ -181,7 +181,7 @@ class _FakeNode:
 
 
 def test_input_watchdog_fires_exactly_at_the_deadline():
-    from auv_msgs_py.node_runtime import InputWatchdog
+    from auv_msgs_py.input_guards import InputWatchdog
 
     s = 1_700_000_000_000_000_000
     node = _FakeNode(s)
@@ -228,7 +228,7 @@ def test_input_watchdog_timer_on_ros_time(sim_time):
     from rclpy.node import Node
     from rclpy.time import Time
 
-    from auv_msgs_py.node_runtime import InputWatchdog
+    from auv_msgs_py.input_guards import InputWatchdog
 
     with ros_context() as ctx:
         node = Node('watchdog_test', context=ctx)
@@ -262,7 +262,7 @@ def test_stamped_answers_resend_reject_and_drop_late():
     re-send), an older stamp is rejected by name, a late sample is dropped as missing."""
     import types
 
-    from auv_msgs_py.node_runtime import RejectionLog, StampedAnswers
+    from auv_msgs_py.input_guards import RejectionLog, StampedAnswers
 
     errors, sent = [], []
     log = RejectionLog(types.SimpleNamespace(error=errors.append))

@@ -6,7 +6,7 @@ import pathlib
 import pytest
 import yaml
 
-from auv_bringup.node_tables import NODE_TABLES
+from auv_bringup.node_param_tables import NODE_TABLES
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 

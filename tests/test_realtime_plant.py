@@ -169,7 +169,7 @@ def test_realtime_bag_replays_through_the_plant_library(realtime_run, report):
     from auv_bringup.bag_io import read_bag
     from auv_dynamics.kinematics import ssa
     from auv_dynamics.thrusters import allocation_matrix, thruster_geometry
-    from auv_msgs_py.shared import default_config_path
+    from auv_msgs_py.install_paths import default_config_path
 
     out, record = realtime_run
     bag = read_bag(out / 'bag')

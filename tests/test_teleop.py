@@ -88,8 +88,8 @@ def test_teleop_executable_publishes_cmd_vel_with_deadman(tmp_path):
     from sensor_msgs.msg import Joy
 
     from auv_msgs_py import conversions as cv
+    from auv_msgs_py.contract import message_class
     from auv_msgs_py.qos import qos_for
-    from auv_msgs_py.shared import message_class
 
     proc = start_node('auv_bringup', 'teleop', 'teleop',
                       {'rate': 20.0, 'joy_timeout': 0.5, 'stop_time': 0.3}, tmp_path)

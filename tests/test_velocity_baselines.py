@@ -29,7 +29,7 @@ import pytest
 from scipy.optimize import brentq
 from velocity_util import closed_loop, H, last_exit, NOMINAL, TRUTH, ZERO
 
-from auv_velocity_ntsmc.common import TauLimits
+from auv_velocity_ntsmc.limits import TauLimits
 from auv_velocity_ntsmc.pd_inner import PdConfig, VelocityPdController
 from auv_velocity_ntsmc.smc import SmcConfig, SmcController
 

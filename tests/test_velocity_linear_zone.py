@@ -7,8 +7,8 @@ from velocity_util import closed_loop
 
 from auv_dynamics.model import VehicleModel
 from auv_dynamics.params import VehicleParams
-from auv_velocity_ntsmc.common import sig
 from auv_velocity_ntsmc.ntsmc import NtsmcConfig, NtsmcController
+from auv_velocity_ntsmc.sig import sig
 
 
 def step_response(linear_zone, steps=1500, dt=0.01):

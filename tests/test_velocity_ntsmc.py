@@ -42,16 +42,13 @@ import pytest
 from velocity_util import closed_loop, H, last_exit, NOMINAL, profile, TRUTH, ZERO
 
 from auv_dynamics.model import VehicleModel
-from auv_velocity_ntsmc.common import (
-    CommandPrefilter,
-    sig,
-    TauLimits,
-    VelocityControlResult,
-    windup_freeze,
-)
+from auv_velocity_ntsmc.limits import TauLimits, VelocityControlResult
 from auv_velocity_ntsmc.ntsmc import NtsmcConfig, NtsmcController
+from auv_velocity_ntsmc.prefilter import CommandPrefilter
 from auv_velocity_ntsmc.rbf import RbfConfig
+from auv_velocity_ntsmc.sig import sig
 from auv_velocity_ntsmc.smc import SmcConfig, SmcController
+from auv_velocity_ntsmc.windup import windup_freeze
 
 #: Period-2 chatter bound E = (2 h c / 3)^(3/2), c = (beta/alpha) delta (module docstring).
 CHATTER = (2.0 * H * 0.6 * np.array(NtsmcConfig().delta) / 3.0) ** 1.5

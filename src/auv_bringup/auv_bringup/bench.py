@@ -52,7 +52,7 @@ import yaml
 
 from auv_bringup.run import git_commit
 from auv_bringup.scenario import load_controller, load_scenario, node_parameters
-from auv_msgs_py.shared import repo_root
+from auv_msgs_py.install_paths import repo_root
 
 __all__ = ['BenchConfig', 'TARGETS', 'run_benchmarks', 'evaluate_targets', 'main']
 
@@ -186,7 +186,7 @@ def bench_guidance(cfg: BenchConfig) -> dict[str, Any]:
 
 def _velocity_core(controller: str):
     from auv_bringup.inprocess import with_defaults
-    from auv_msgs_py.shared import default_config_path
+    from auv_msgs_py.install_paths import default_config_path
     from auv_velocity_ntsmc.core import VelocityCore
     from auv_velocity_ntsmc.node_config import PARAMS, settings_from_params
 
@@ -201,7 +201,7 @@ def bench_inner(cfg: BenchConfig) -> dict[str, Any]:
     from auv_dynamics.params import load_vehicle_file
     from auv_dynamics.plant import Plant
     from auv_guidance_mpc.trajectories import Case1Helix
-    from auv_msgs_py.shared import default_config_path
+    from auv_msgs_py.install_paths import default_config_path
 
     n, rng, ref = cfg.inner_steps, np.random.default_rng(2), Case1Helix()
     times = 0.01 * np.arange(n)

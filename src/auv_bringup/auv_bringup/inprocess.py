@@ -45,10 +45,10 @@ from auv_guidance_mpc.node_config import PARAMS as GUIDANCE_PARAMS
 from auv_guidance_mpc.node_config import settings_from_params as guidance_settings
 from auv_msgs_py import conversions as cv
 from auv_msgs_py.contract import RECORDED_TOPICS, TOPICS, WORLD_FRAME
+from auv_msgs_py.install_paths import default_config_path
 from auv_msgs_py.navigation import RollMonitor
 from auv_msgs_py.params import ParamSpec
 from auv_msgs_py.qos import qos_for
-from auv_msgs_py.shared import default_config_path
 from auv_thrust_alloc.allocation import AllocationResult
 from auv_thrust_alloc.node_config import allocator_from_params, status_fields
 from auv_thrust_alloc.node_config import PARAMS as ALLOC_PARAMS

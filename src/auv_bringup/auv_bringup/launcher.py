@@ -16,7 +16,7 @@ the recorder together (SIGINT), then the recorder; the result says
 what is left at once. Each node runs in its own session (a terminal's Ctrl-C reaches only the
 launcher, which stops the nodes in order) and with ``AUV_PARENT_PID`` set to the launcher's
 pid: it gets SIGTERM from the kernel when the launcher dies, even by SIGKILL
-(:mod:`auv_msgs_py.node_runtime`), shuts down cleanly (the allocator publishing zero thrust)
+(:mod:`auv_msgs_py.node_main`), shuts down cleanly (the allocator publishing zero thrust)
 and exits.
 
 Every process runs with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` unless the caller set
@@ -82,7 +82,7 @@ REALTIME_TIMEOUT = 0.017
 LOCKSTEP_TIMEOUT = 0.5
 
 #: Nodes on the control path, run at ``SCHED_FIFO`` :data:`REALTIME_PRIORITY` in real-time
-#: mode (``AUV_REALTIME_PRIORITY``, see :mod:`auv_msgs_py.node_runtime`); the recorder and
+#: mode (``AUV_REALTIME_PRIORITY``, see :mod:`auv_msgs_py.node_main`); the recorder and
 #: the disturbance stay at normal priority. Without it the graph's own load (55-60 % of the
 #: two cores here) put p99 8.3 ms, p99.9 17 ms of latency on the chain at the allocator.
 REALTIME_NODES = ('plant', 'guidance', 'velocity_controller', 'allocator')
@@ -155,7 +155,7 @@ def _plant_progress(log: pathlib.Path) -> float | None:
 
 
 def _env(domain_id: int | None) -> dict[str, str]:
-    from auv_msgs_py.node_runtime import PARENT_PID_ENV
+    from auv_msgs_py.node_main import PARENT_PID_ENV
 
     env = dict(os.environ)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
@@ -168,7 +168,7 @@ def _env(domain_id: int | None) -> dict[str, str]:
 
 def scheduling_env(name: str, mode: str) -> dict[str, str]:
     """Environment that sets the scheduling of node ``name`` in ``mode`` (empty: normal)."""
-    from auv_msgs_py.node_runtime import REALTIME_PRIORITY_ENV
+    from auv_msgs_py.node_main import REALTIME_PRIORITY_ENV
 
     if mode == 'realtime' and name in REALTIME_NODES:
         return {REALTIME_PRIORITY_ENV: str(REALTIME_PRIORITY)}

@@ -40,7 +40,7 @@ from auv_bringup.scenario import (
     Scenario,
 )
 from auv_msgs_py.config_io import ConfigError
-from auv_msgs_py.shared import repo_root
+from auv_msgs_py.install_paths import repo_root
 
 __all__ = ['main', 'EXTRA_CONTROLLERS']
 

@@ -29,13 +29,12 @@ from std_msgs.msg import Bool, String
 
 from auv_bringup.bag_writer import BagWriter
 from auv_bringup.recorder_config import PARAMS
-from auv_msgs_py.contract import DEFAULT_NAMESPACE, relative_name, topic
+from auv_msgs_py.contract import DEFAULT_NAMESPACE, message_class, relative_name, topic
 from auv_msgs_py.diagnostics import ERROR, WARN
 from auv_msgs_py.diagnostics_node import NodeDiagnostics
-from auv_msgs_py.node_runtime import run_node, StartupError
+from auv_msgs_py.node_main import run_node, StartupError
 from auv_msgs_py.params import declare, values
 from auv_msgs_py.qos import qos_for, RECORDER_QOS
-from auv_msgs_py.shared import message_class
 
 
 class RecorderNode(Node):

@@ -265,8 +265,8 @@ def main(argv: list[str] | None = None) -> int:
     from rclpy.duration import Duration
     from rosgraph_msgs.msg import Clock
 
+    from auv_msgs_py.contract import message_class
     from auv_msgs_py.qos import qos_for
-    from auv_msgs_py.shared import message_class
 
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     rclpy.init(domain_id=args.domain_id)

@@ -16,7 +16,7 @@ import pathlib
 from typing import Any
 
 from auv_msgs_py.config_io import ConfigError, load_yaml
-from auv_msgs_py.shared import repo_root
+from auv_msgs_py.install_paths import repo_root
 from auv_velocity_ntsmc.node_config import DOFS
 
 __all__ = ['Scenario', 'Controller', 'load_scenario', 'load_controller', 'list_scenarios',

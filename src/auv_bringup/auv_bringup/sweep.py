@@ -33,7 +33,7 @@ from auv_bringup.sweep_engine import Engine, Progress
 from auv_bringup.sweep_run import run_point
 from auv_bringup.sweep_spec import load_sweep, RunPoint, SweepSpec
 from auv_msgs_py.config_io import ConfigError
-from auv_msgs_py.shared import repo_root
+from auv_msgs_py.install_paths import repo_root
 
 __all__ = ['main', 'run_sweep', 'load_rows', 'write_row']
 

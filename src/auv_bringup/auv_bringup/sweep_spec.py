@@ -355,7 +355,7 @@ def _check_gains(src: str, controller_name: str, params: dict[str, dict[str, Any
     > 0) is refused here, before anything runs."""
     from auv_bringup.inprocess import with_defaults
     from auv_guidance_mpc.node_config import settings_from_params as guidance_settings
-    from auv_msgs_py.shared import default_config_path
+    from auv_msgs_py.install_paths import default_config_path
     from auv_velocity_ntsmc.node_config import settings_from_params as velocity_settings
 
     memo = ('g', controller_name, json.dumps(overrides, sort_keys=True))

@@ -24,7 +24,8 @@ from sensor_msgs.msg import Joy
 from auv_bringup.teleop import Deadman, DOFS, TeleopConfig
 from auv_msgs_py import conversions as cv
 from auv_msgs_py.contract import BODY_FRAME, DEFAULT_NAMESPACE
-from auv_msgs_py.node_runtime import RejectionLog, run_node, StartupError
+from auv_msgs_py.input_guards import RejectionLog
+from auv_msgs_py.node_main import run_node, StartupError
 from auv_msgs_py.params import declare, ParamSpec, values
 from auv_msgs_py.qos import qos_for
 

@@ -55,7 +55,7 @@ from auv_bringup.sweep_spec import (
     SweepSpec,
 )
 from auv_msgs_py.config_io import ConfigError
-from auv_msgs_py.shared import repo_root
+from auv_msgs_py.install_paths import repo_root
 
 if TYPE_CHECKING:
     import optuna

@@ -23,7 +23,8 @@ from auv_dynamics.disturbance_config import PARAMS, spec_from_params
 from auv_msgs_py import conversions as cv
 from auv_msgs_py.contract import DEFAULT_NAMESPACE
 from auv_msgs_py.diagnostics_node import NodeDiagnostics
-from auv_msgs_py.node_runtime import RejectionLog, run_node, StartupError
+from auv_msgs_py.input_guards import RejectionLog
+from auv_msgs_py.node_main import run_node, StartupError
 from auv_msgs_py.params import declare, values
 from auv_msgs_py.qos import qos_for
 

@@ -32,7 +32,7 @@ the stamp of its setpoint, the current and wrench and their stamps (stamps as ``
 nanosec]``; ``-1`` when none) so that a bag can be replayed step by step. The latest
 setpoints are used while their data is younger than ``input_timeout`` (ROS time minus the
 setpoint's stamp, the odometry sample it answers;
-:class:`auv_msgs_py.node_runtime.Staleness`), otherwise zero thrust (safe output). A setpoint
+:class:`auv_msgs_py.input_guards.Staleness`), otherwise zero thrust (safe output). A setpoint
 already older than ``input_timeout`` on arrival is not used.
 
 Start: the relative velocity starts from the current stamped 0 (``Plant.reset(current0=...)``),
@@ -65,16 +65,11 @@ from auv_msgs_py.contract import DEFAULT_NAMESPACE
 from auv_msgs_py.diagnostics import ERROR, STALL_ERROR_PERIODS, WARN
 from auv_msgs_py.diagnostics_node import NodeDiagnostics
 from auv_msgs_py.geometry import time_to_ns
-from auv_msgs_py.node_runtime import (
-    InputWatchdog,
-    RejectionLog,
-    run_node,
-    RunFinished,
-    StartupError,
-)
+from auv_msgs_py.input_guards import InputWatchdog, RejectionLog
+from auv_msgs_py.install_paths import default_config_path
+from auv_msgs_py.node_main import run_node, RunFinished, StartupError
 from auv_msgs_py.params import declare, values
 from auv_msgs_py.qos import qos_for
-from auv_msgs_py.shared import default_config_path
 
 
 class PlantNode(Node):

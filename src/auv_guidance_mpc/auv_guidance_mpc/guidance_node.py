@@ -36,7 +36,7 @@ Safe output: a malformed odometry message (NaN, wrong frame, roll) is rejected a
 command stays; a sample the guidance law refuses (e.g. pitch beyond the model) gives a zero
 velocity command and ``success = 0``. Odometry counts as fresh while its data is younger
 than ``odom_timeout`` (ROS time minus the sample's stamp, see
-:class:`auv_msgs_py.node_runtime.Staleness`); when the newest fresh sample passes that age
+:class:`auv_msgs_py.input_guards.Staleness`); when the newest fresh sample passes that age
 a deadline timer publishes a zero command with ``stale = 1``, held until fresh odometry
 resumes. A sample already older than ``odom_timeout`` when it is processed counts as
 missing: it is not answered (throttled warning).
@@ -57,14 +57,9 @@ from auv_msgs_py import conversions as cv
 from auv_msgs_py.contract import DEFAULT_NAMESPACE
 from auv_msgs_py.diagnostics import Series, SOLVE_TIME_WARN_FRACTION, Threshold, WARN
 from auv_msgs_py.diagnostics_node import NodeDiagnostics
+from auv_msgs_py.input_guards import InputWatchdog, RejectionLog, StampedAnswers
 from auv_msgs_py.navigation import derived_timeout, RollMonitor
-from auv_msgs_py.node_runtime import (
-    InputWatchdog,
-    RejectionLog,
-    run_node,
-    StampedAnswers,
-    StartupError,
-)
+from auv_msgs_py.node_main import run_node, StartupError
 from auv_msgs_py.params import declare, values
 from auv_msgs_py.qos import odometry_qos, qos_for
 

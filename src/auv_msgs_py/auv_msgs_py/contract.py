@@ -31,10 +31,11 @@ and topic.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 __all__ = ['WORLD_FRAME', 'BODY_FRAME', 'DEFAULT_NAMESPACE', 'Topic', 'TOPICS', 'THRUSTER_NAMES',
            'RECORDED_TOPICS', 'topic', 'relative_name', 'full_name', 'split_name',
-           'check_namespace']
+           'check_namespace', 'message_class']
 
 WORLD_FRAME = 'odom_ned'
 BODY_FRAME = 'base_link_frd'
@@ -193,3 +194,14 @@ def split_name(name: str) -> tuple[str | None, Topic] | None:
             except ValueError:
                 continue
     return None
+
+
+def message_class(type_name: str) -> Any:
+    """The Python class of a ROS message type ``pkg/msg/Type`` (imports its package)."""
+    import importlib
+
+    try:
+        pkg, kind, name = type_name.split('/')
+        return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
+    except (ValueError, ImportError, AttributeError) as exc:
+        raise KeyError(f'unknown message type {type_name!r}: {exc}') from None

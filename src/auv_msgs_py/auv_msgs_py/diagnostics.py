@@ -11,7 +11,7 @@ Levels (``diagnostic_msgs/DiagnosticStatus``: OK 0, WARN 1, ERROR 2)
 ----------------------------------------------------------------------
 ERROR
     a required input is stale: its newest sample is older than the input's timeout (the
-    same rule as :class:`auv_msgs_py.node_runtime.Staleness`, which drives the safe output);
+    same rule as :class:`auv_msgs_py.input_guards.Staleness`, which drives the safe output);
     or a required input never arrived and more than :data:`STARTUP_GRACE` of node time has
     passed since start-up; or a value is beyond its ``error`` threshold.
 WARN
@@ -31,7 +31,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 import math
 
-from auv_msgs_py.node_runtime import Freshness, Staleness
+from auv_msgs_py.input_guards import Freshness, Staleness
 
 __all__ = ['OK', 'WARN', 'ERROR', 'STALE', 'LEVEL_NAMES', 'REPORT_PERIOD', 'POLL_PERIOD',
            'MAX_WALL_GAP', 'STARTUP_GRACE', 'SATURATION_WARN_SHARE', 'SOLVE_TIME_WARN_FRACTION',
@@ -145,7 +145,7 @@ def format_value(value: object) -> str:
 class InputStats:
     """Arrivals of one input: counts, rate, age of the newest sample, stale periods.
 
-    Freshness follows :class:`auv_msgs_py.node_runtime.Staleness` (the data time of a sample
+    Freshness follows :class:`auv_msgs_py.input_guards.Staleness` (the data time of a sample
     is the earlier of its stamp and its arrival; a sample older than ``timeout`` on arrival
     is *late* and counts as missing). A stale period is an interval in which the newest
     counted sample was older than ``timeout``; it is counted once, when it is first seen (at

@@ -20,7 +20,7 @@ leaves an inactive node. With ``autostart`` (default) it configures and activate
 
 Safe output: zero thrust while disarmed, and once the newest valid wrench is older than
 ``wrench_timeout``: its age is ROS time minus its stamp (the odometry sample it answers; see
-:class:`auv_msgs_py.node_runtime.Staleness`), and a deadline timer publishes the zero
+:class:`auv_msgs_py.input_guards.Staleness`), and a deadline timer publishes the zero
 setpoints when it passes. A wrench already older than ``wrench_timeout`` when it is
 processed counts as missing (no setpoint, throttled warning). A malformed wrench is
 rejected with a throttled error naming the problem; the last valid one stays in use. On
@@ -42,9 +42,10 @@ from auv_msgs_py.config_io import ConfigError, load_yaml, section
 from auv_msgs_py.contract import THRUSTER_NAMES
 from auv_msgs_py.diagnostics import SATURATION_WARN_SHARE, Series, Threshold, WARN
 from auv_msgs_py.diagnostics_node import NodeDiagnostics
-from auv_msgs_py.node_runtime import InputWatchdog, RejectionLog, run_node
+from auv_msgs_py.input_guards import InputWatchdog, RejectionLog
+from auv_msgs_py.install_paths import default_config_path
+from auv_msgs_py.node_main import run_node
 from auv_msgs_py.qos import qos_for
-from auv_msgs_py.shared import default_config_path
 from auv_thrust_alloc.managed_node import ManagedNode
 from auv_thrust_alloc.node_config import allocator_from_params, PARAMS, status_fields
 

@@ -10,8 +10,8 @@ from typing import Any
 
 from auv_dynamics.thrust_table import load_table, ThrustTable
 from auv_msgs_py.config_io import load_yaml, section
+from auv_msgs_py.install_paths import default_config_path
 from auv_msgs_py.params import ParamSpec
-from auv_msgs_py.shared import default_config_path
 
 from .node_config import AUTOSTART, thruster_config
 from .pwm import PwmMap

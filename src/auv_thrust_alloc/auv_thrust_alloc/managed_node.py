@@ -36,7 +36,7 @@ from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackRet
 from auv_msgs_py import conversions as cv
 from auv_msgs_py.config_io import ConfigError
 from auv_msgs_py.contract import DEFAULT_NAMESPACE, THRUSTER_NAMES
-from auv_msgs_py.node_runtime import StartupError
+from auv_msgs_py.node_main import StartupError
 from auv_msgs_py.params import declare, ParamSpec, values
 from auv_thrust_alloc.node_config import AUTOSTART
 
@@ -57,7 +57,7 @@ class ManagedNode(LifecycleNode):
     zero / neutral) and ``release()`` (optional: what :meth:`own` does not cover). Entities
     created during configure and passed through :meth:`own` are destroyed at cleanup and
     shutdown. Subclasses set ``self.rejections`` (a
-    :class:`auv_msgs_py.node_runtime.RejectionLog`) and call :meth:`start` at the end of their
+    :class:`auv_msgs_py.input_guards.RejectionLog`) and call :meth:`start` at the end of their
     ``__init__``.
     """
 

@@ -9,7 +9,7 @@ Subscribes ``/auv/thrusters/setpoint`` (``JointState``, effort [N]) and ``/auv/a
 ``period`` seconds: zero while not armed or when the last valid setpoint arrived more than
 ``setpoint_timeout`` ago; else the last valid setpoint clamped to the thruster limits. The
 timeout is judged by arrival on the steady clock (the same
-:class:`auv_msgs_py.node_runtime.Staleness` policy without stamps): a driver need not share
+:class:`auv_msgs_py.input_guards.Staleness` policy without stamps): a driver need not share
 the controllers' clock. When it passes, the zero is published at once, not at the next tick.
 
 A managed (lifecycle) node like the allocator (:mod:`auv_thrust_alloc.managed_node`):
@@ -33,10 +33,11 @@ from auv_msgs_py.config_io import ConfigError, load_yaml, section
 from auv_msgs_py.contract import THRUSTER_NAMES
 from auv_msgs_py.diagnostics import WARN
 from auv_msgs_py.diagnostics_node import NodeDiagnostics
-from auv_msgs_py.node_runtime import InputWatchdog, RejectionLog, run_node
+from auv_msgs_py.input_guards import InputWatchdog, RejectionLog
+from auv_msgs_py.install_paths import default_config_path
+from auv_msgs_py.node_main import run_node
 from auv_msgs_py.params import ParamSpec
 from auv_msgs_py.qos import qos_for
-from auv_msgs_py.shared import default_config_path
 from auv_thrust_alloc.managed_node import ManagedNode
 from auv_thrust_alloc.node_config import AUTOSTART, thruster_config
 

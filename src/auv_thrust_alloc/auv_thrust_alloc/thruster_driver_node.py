@@ -39,7 +39,8 @@ from std_msgs.msg import Bool, Float64MultiArray
 
 from auv_msgs_py import conversions as cv
 from auv_msgs_py.contract import THRUSTER_NAMES
-from auv_msgs_py.node_runtime import InputWatchdog, RejectionLog, run_node
+from auv_msgs_py.input_guards import InputWatchdog, RejectionLog
+from auv_msgs_py.node_main import run_node
 from auv_msgs_py.qos import qos_for
 from auv_thrust_alloc.driver_config import PARAMS, pwm_map_from_params
 from auv_thrust_alloc.managed_node import ManagedNode

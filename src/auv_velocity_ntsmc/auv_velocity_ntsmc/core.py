@@ -17,9 +17,10 @@ from numpy.typing import NDArray
 from auv_dynamics.model import VehicleModel
 from auv_dynamics.params import VehicleParams
 
-from .common import CommandPrefilter, TauLimits, VelocityControlResult
+from .limits import TauLimits, VelocityControlResult
 from .ntsmc import NtsmcConfig, NtsmcController
 from .pd_inner import PdConfig, VelocityPdController
+from .prefilter import CommandPrefilter
 from .rbf import RbfConfig
 from .smc import SmcConfig, SmcController
 

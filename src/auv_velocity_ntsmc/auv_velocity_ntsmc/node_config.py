@@ -15,8 +15,8 @@ from auv_dynamics.params import DOF_NAMES, load_vehicle_file
 from auv_msgs_py.navigation import navigation_params, TIMEOUT_PERIODS
 from auv_msgs_py.params import ParamSpec
 
-from .common import TauLimits
 from .core import LAWS, VelocitySettings
+from .limits import TauLimits
 from .ntsmc import NtsmcConfig
 from .pd_inner import PdConfig
 from .rbf import RbfConfig

@@ -51,14 +51,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from auv_dynamics.model import forces_kernel, VehicleModel
 from auv_msgs_py.validation import as_scalar, as_tuple
-from auv_velocity_ntsmc.common import (
-    freeze_kernel,
-    N_DOF,
-    sig_kernel,
-    step_inputs,
-    TauLimits,
-    VelocityControlResult,
-)
+from auv_velocity_ntsmc.limits import N_DOF, step_inputs, TauLimits, VelocityControlResult
 from auv_velocity_ntsmc.rbf import (
     rbf_output_kernel,
     rbf_rate_kernel,
@@ -66,6 +59,8 @@ from auv_velocity_ntsmc.rbf import (
     RbfCompensator,
     RbfConfig,
 )
+from auv_velocity_ntsmc.sig import sig_kernel
+from auv_velocity_ntsmc.windup import freeze_kernel
 
 __all__ = ['NtsmcConfig', 'NtsmcController']
 

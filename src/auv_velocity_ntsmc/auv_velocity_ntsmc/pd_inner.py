@@ -26,12 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from auv_msgs_py.validation import as_scalar, as_tuple
-from auv_velocity_ntsmc.common import (
-    N_DOF,
-    step_inputs,
-    TauLimits,
-    VelocityControlResult,
-)
+from auv_velocity_ntsmc.limits import N_DOF, step_inputs, TauLimits, VelocityControlResult
 
 __all__ = ['PdConfig', 'VelocityPdController']
 

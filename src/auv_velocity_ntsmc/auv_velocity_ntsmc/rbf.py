@@ -56,7 +56,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.cluster.vq import kmeans2
 
 from auv_msgs_py.validation import as_dt, as_scalar, as_tuple, as_vector
-from auv_velocity_ntsmc.common import N_DOF
+from auv_velocity_ntsmc.limits import N_DOF
 
 __all__ = ['RbfConfig', 'RbfCompensator', 'diagonal_centres', 'kmeans_centres', 'RBF_LAWS',
            'RBF_SIGNALS', 'N_INPUT']

@@ -25,13 +25,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from auv_dynamics.model import VehicleModel
 from auv_msgs_py.validation import as_scalar, as_tuple
-from auv_velocity_ntsmc.common import (
-    N_DOF,
-    step_inputs,
-    TauLimits,
-    VelocityControlResult,
-    windup_freeze,
-)
+from auv_velocity_ntsmc.limits import N_DOF, step_inputs, TauLimits, VelocityControlResult
+from auv_velocity_ntsmc.windup import windup_freeze
 
 __all__ = ['SmcConfig', 'SmcController']
 

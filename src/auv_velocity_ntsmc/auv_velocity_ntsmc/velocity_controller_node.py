@@ -37,7 +37,7 @@ swapped in at the next sample, keeping the controller's state.
 Safe output: a malformed message is rejected and the last valid one stays in use; a sample
 the law refuses gives a zero wrench. A (command, odometry) pair counts as fresh while its
 data is younger than ``input_timeout`` (ROS time minus the pair's stamp, the odometry sample
-time; see :class:`auv_msgs_py.node_runtime.Staleness`); when the newest fresh pair passes
+time; see :class:`auv_msgs_py.input_guards.Staleness`); when the newest fresh pair passes
 that age a deadline timer publishes a zero wrench with ``stale = 1``, held until fresh input
 resumes. So after the guidance dies the commands still queued here cannot keep the wrench
 alive: they are judged by their stamps. A pair already older than ``input_timeout`` when it
@@ -60,17 +60,12 @@ from auv_msgs_py.contract import DEFAULT_NAMESPACE
 from auv_msgs_py.diagnostics import Series
 from auv_msgs_py.diagnostics_node import NodeDiagnostics
 from auv_msgs_py.geometry import body_wrench
+from auv_msgs_py.input_guards import InputWatchdog, RejectionLog, StampedAnswers
+from auv_msgs_py.install_paths import default_config_path
 from auv_msgs_py.navigation import derived_timeout, RollMonitor
-from auv_msgs_py.node_runtime import (
-    InputWatchdog,
-    RejectionLog,
-    run_node,
-    StampedAnswers,
-    StartupError,
-)
+from auv_msgs_py.node_main import run_node, StartupError
 from auv_msgs_py.params import declare, values
 from auv_msgs_py.qos import odometry_qos, qos_for
-from auv_msgs_py.shared import default_config_path
 from auv_velocity_ntsmc.core import VelocityCore
 from auv_velocity_ntsmc.node_config import command_mode, PARAMS, settings_from_params, TUNABLE
 

@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import os
 import pathlib
-from typing import Any
 
-__all__ = ['default_config_path', 'repo_root', 'message_class']
+__all__ = ['default_config_path', 'repo_root']
 
 
 def repo_root() -> pathlib.Path | None:
-    """The source checkout this module runs from, if any (``src/<pkg>/<pkg>/shared.py``)."""
+    """The source checkout this module runs from, if any (``src/<pkg>/<pkg>/install_paths.py``)."""
     here = pathlib.Path(__file__).resolve()
     for parent in here.parents:
         if (parent / 'src' / 'auv_msgs_py' / 'package.xml').exists():
@@ -33,14 +32,3 @@ def default_config_path(package: str, filename: str) -> str:
         return str(root / 'config' / filename)
     raise FileNotFoundError(f'config file {filename!r} of package {package!r} not found; '
                             'build the workspace or pass the path as a parameter')
-
-
-def message_class(type_name: str) -> Any:
-    """The Python class of a ROS message type ``pkg/msg/Type`` (imports its package)."""
-    import importlib
-
-    try:
-        pkg, kind, name = type_name.split('/')
-        return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
-    except (ValueError, ImportError, AttributeError) as exc:
-        raise KeyError(f'unknown message type {type_name!r}: {exc}') from None

@@ -1,0 +1,175 @@
+"""The Jazzy ``main()`` shape shared by every node of the stack.
+
+``rclpy.init()``, spin in ``try``, catch ``KeyboardInterrupt`` and
+``ExternalShutdownException``, ``destroy_node()`` and ``rclpy.try_shutdown()`` in ``finally``
+(``demo_nodes_py/topics/talker.py``). A node whose start-up fails with a configuration error
+prints one line naming the problem and exits with status 2 instead of a traceback.
+
+With ``AUV_REALTIME_PRIORITY=<1..99>`` in its environment a node runs under ``SCHED_FIFO`` at
+that priority, set before ``rclpy.init()`` so that the DDS threads inherit it (the launcher
+does this for the control path in real-time mode, as ros2_control's controller manager runs
+its loop at ``SCHED_FIFO`` 50); where that is not permitted the node says so and runs at
+normal priority.
+
+A node leaves ``ROS_AUTOMATIC_DISCOVERY_RANGE`` alone (the ROS default reaches other hosts):
+the project's entry points (``env.sh``, the Makefile, the launcher, the tests) set
+``LOCALHOST`` unless the user chose a range.
+
+Shutdown: SIGINT and SIGTERM end the spin loop between callbacks (the node's own handlers;
+rclpy's, which would invalidate the context first, are not installed), so the node's
+``close()`` still runs with a live context and can publish its safe output (the allocator
+and the drivers publish zero thrust) before ``destroy_node()``. A second SIGINT during
+``close()`` acts at once (an operator's second Ctrl-C); a repeated SIGTERM does not: the
+kernel may send the parent-death signal more than once while a multi-threaded parent
+exits, and the clean shutdown must not be cut by it. With ``AUV_PARENT_PID=<pid>`` in its
+environment (the launcher sets it) the node asks the kernel for SIGTERM when its parent
+dies (``prctl(PR_SET_PDEATHSIG)``) and exits at once if that parent is already gone, so a
+launcher killed hard leaves no headless node behind.
+
+The input guards every node applies to what it receives (rejection log, staleness policy,
+watchdog, stamped answers) are in :mod:`auv_msgs_py.input_guards`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+import ctypes
+import os
+import signal
+import sys
+
+__all__ = ['run_node', 'StartupError', 'RunFinished', 'REALTIME_PRIORITY_ENV', 'PARENT_PID_ENV']
+
+#: Environment variable: ``SCHED_FIFO`` priority of the node's process (unset or 0: normal).
+REALTIME_PRIORITY_ENV = 'AUV_REALTIME_PRIORITY'
+
+#: Environment variable: pid of the launcher; the node ends (SIGTERM) when that parent dies.
+PARENT_PID_ENV = 'AUV_PARENT_PID'
+
+#: Longest wait of the spin loop [s]: the latency of a stop signal on an idle node.
+_SPIN_PERIOD = 0.05
+_PR_SET_PDEATHSIG = 1
+
+
+class StartupError(RuntimeError):
+    """A node cannot start (bad parameter, malformed file); the message names the cause."""
+
+
+class RunFinished(Exception):  # noqa: N818 (a signal, not an error)
+    """Raised from a callback to end the node's process with ``status``."""
+
+    def __init__(self, status: int = 0) -> None:
+        super().__init__(status)
+        self.status = status
+
+
+def run_node(factory: Callable[[], object], args: list[str] | None = None) -> int:
+    """Create the node with ``factory`` and spin it until shutdown; return the exit status.
+
+    A stop signal (SIGINT, SIGTERM) gives status 0 after ``close()`` has run.
+    """
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
+
+    stop = _StopSignals()
+    if not _die_with_parent():
+        return 0                             # the launcher is gone already: nothing to do
+    scheduling = _realtime_priority()
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:  # rcl's errors for bad --ros-args / parameter files
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        print(f'[startup error] cannot start: bad command line or parameter file: {first}',
+              file=sys.stderr, flush=True)
+        return 2
+    node = None
+    status = 0
+    try:
+        node = factory()
+        if scheduling is not None:
+            level, text = scheduling
+            getattr(node.get_logger(), level)(text)
+        executor = rclpy.get_global_executor()
+        executor.add_node(node)
+        while not stop.received and executor.context.ok():
+            executor.spin_once(timeout_sec=_SPIN_PERIOD)
+        if stop.received:
+            node.get_logger().info(f'{stop.name}: shutting down')
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except RunFinished as done:
+        status = done.status
+    except (StartupError, ValueError) as exc:
+        if node is not None:
+            raise
+        print(f'[startup error] {exc}', file=sys.stderr, flush=True)
+        status = 2
+    finally:
+        stop.restore(signal.SIGINT)          # a second Ctrl-C now acts at once
+        if node is not None:
+            close = getattr(node, 'close', None)
+            if callable(close):
+                close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status
+
+
+class _StopSignals:
+    """SIGINT/SIGTERM handlers that only note the signal (the spin loop then ends)."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        self._old = {sig: signal.signal(sig, self._note) for sig in (signal.SIGINT,
+                                                                      signal.SIGTERM)}
+
+    def _note(self, signum, frame) -> None:
+        self.signum = signum
+
+    @property
+    def received(self) -> bool:
+        return self.signum is not None
+
+    @property
+    def name(self) -> str:
+        return signal.Signals(self.signum).name
+
+    def restore(self, sig: int) -> None:
+        """Give ``sig`` its previous handler back."""
+        signal.signal(sig, self._old[sig])
+
+
+def _die_with_parent() -> bool:
+    """Ask for SIGTERM at the death of ``$AUV_PARENT_PID``; False if it has died already."""
+    text = os.environ.get(PARENT_PID_ENV, '').strip()
+    if not text:
+        return True
+    try:
+        parent = int(text)
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0) != 0:
+            raise OSError(ctypes.get_errno(), os.strerror(ctypes.get_errno()))
+    except (ValueError, OSError, AttributeError) as exc:
+        print(f'[warning] {PARENT_PID_ENV}={text}: cannot follow the parent ({exc})',
+              file=sys.stderr, flush=True)
+        return True
+    # The parent may have died before prctl: then we were re-parented already.
+    if os.getppid() != parent:
+        print(f'[shutdown] parent {parent} is gone: not starting', file=sys.stderr, flush=True)
+        return False
+    return True
+
+
+def _realtime_priority() -> tuple[str, str] | None:
+    """Apply ``$AUV_REALTIME_PRIORITY`` to this process; (log level, message) or None."""
+    text = os.environ.get(REALTIME_PRIORITY_ENV, '').strip()
+    if text in ('', '0'):
+        return None
+    try:
+        priority = int(text)
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (ValueError, OSError) as exc:
+        return 'warning', (f'{REALTIME_PRIORITY_ENV}={text}: SCHED_FIFO not applied ({exc}); '
+                           'running at normal priority')
+    return 'info', f'scheduling: SCHED_FIFO priority {priority}'

@@ -61,10 +61,12 @@ def warm_velocity(params) -> None:
     from auv_velocity_ntsmc.ntsmc import NtsmcConfig, NtsmcController
     from auv_velocity_ntsmc.rbf import RbfConfig
     from auv_velocity_ntsmc.sig import sig
-    from auv_velocity_ntsmc.windup import windup_freeze
+    from auv_velocity_ntsmc.windup import windup_freeze, windup_integral
 
     sig(np.ones(5), 0.5)
     windup_freeze(np.ones(5), -np.ones(5))
+    for applied in (None, np.ones(5)):
+        windup_integral(np.zeros(5), np.ones(5), 0.01, np.ones(5), np.ones(5), applied)
     nominal = VehicleModel(params)
     for cfg, rbf in ((NtsmcConfig(), RbfConfig()), (NtsmcConfig(), None),
                      (NtsmcConfig(linear_zone=0.5), RbfConfig(signal='error', law='both'))):

@@ -48,7 +48,7 @@ from auv_velocity_ntsmc.prefilter import CommandPrefilter
 from auv_velocity_ntsmc.rbf import RbfConfig
 from auv_velocity_ntsmc.sig import sig
 from auv_velocity_ntsmc.smc import SmcConfig, SmcController
-from auv_velocity_ntsmc.windup import windup_freeze
+from auv_velocity_ntsmc.windup import windup_freeze, windup_integral
 
 #: Period-2 chatter bound E = (2 h c / 3)^(3/2), c = (beta/alpha) delta (module docstring).
 CHATTER = (2.0 * H * 0.6 * np.array(NtsmcConfig().delta) / 3.0) ** 1.5
@@ -172,6 +172,21 @@ def test_windup_freeze_direction():
     excess = np.array([10.0, 10.0, -10.0, -10.0, 1e-9])
     e = np.array([-0.1, 0.1, 0.1, -0.1, -0.1])
     assert windup_freeze(excess, e).tolist() == [True, False, True, False, False]
+
+
+def test_windup_integral_holds_advances_and_clamps():
+    """The one conditional integration of both sliding-mode laws, worked out by hand."""
+    eps = np.array([0.5, 0.5, 0.95, -0.95, 0.0])
+    e = np.array([-0.1, 0.1, 10.0, -10.0, 0.2])
+    eps_max = np.array([1.0, 1.0, 1.0, 1.0, 0.0])
+    excess = np.array([10.0, 10.0, 0.0, 0.0, 0.0])       # DOF 0 pushes further: frozen
+    freeze, nxt = windup_integral(eps, e, 0.01, eps_max, excess)
+    assert freeze.tolist() == [True, False, False, False, False]
+    assert nxt.tolist() == [0.5, 0.5 + 0.01 * 0.1, 1.0, -1.0, 0.0]   # held, Euler, clamped
+    applied = np.array([0.0, -10.0, 0.0, 0.0, 0.0])      # the allocator fell short on DOF 1
+    freeze, nxt = windup_integral(eps, e, 0.01, eps_max, excess, applied)
+    assert freeze.tolist() == [True, True, False, False, False]
+    assert nxt[:2].tolist() == [0.5, 0.5]
 
 
 # -- law (7.2) -----------------------------------------------------------------------------------

@@ -60,7 +60,7 @@ from auv_velocity_ntsmc.rbf import (
     RbfConfig,
 )
 from auv_velocity_ntsmc.sig import sig_kernel
-from auv_velocity_ntsmc.windup import freeze_kernel
+from auv_velocity_ntsmc.windup import integral_kernel
 
 __all__ = ['NtsmcConfig', 'NtsmcController']
 
@@ -150,11 +150,9 @@ def law_kernel(coef: NDArray[np.float64], gains: NDArray[np.float64], p: float, 
     for j in range(N_DOF):
         tau[j] = min(max(tau_c[j], lo[j]), hi[j])
         saturated[j] = tau_c[j] > hi[j] or tau_c[j] < lo[j]
-        freeze[j] = freeze_kernel(tau_c[j] - tau[j], e[j])
-        if check_applied:
-            freeze[j] = freeze[j] | freeze_kernel(tau_prev[j] - tau_applied[j], e[j])
-        grown = eps[j] if freeze[j] else eps[j] + dt * e[j]
-        eps_next[j] = min(max(grown, -eps_max[j]), eps_max[j])
+        freeze[j], eps_next[j] = integral_kernel(eps[j], e[j], dt, eps_max[j],     # (7.5)
+                                                 tau_c[j] - tau[j], check_applied,
+                                                 tau_prev[j] - tau_applied[j])
     w_next = w
     if has_rbf:
         gate = np.empty(N_DOF, dtype=np.bool_)

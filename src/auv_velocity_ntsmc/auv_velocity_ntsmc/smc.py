@@ -26,7 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 from auv_dynamics.model import VehicleModel
 from auv_msgs_py.validation import as_scalar, as_tuple
 from auv_velocity_ntsmc.limits import N_DOF, step_inputs, TauLimits, VelocityControlResult
-from auv_velocity_ntsmc.windup import windup_freeze
+from auv_velocity_ntsmc.windup import windup_integral
 
 __all__ = ['SmcConfig', 'SmcController']
 
@@ -141,12 +141,11 @@ class SmcController:
         accel = v_d_dot - self._lam * e - self._k * s - self._kappa * sat
         tau_c = self._m * accel + self.nominal.n(eta, nu)                 # (8.2c)
         tau, saturated = cfg.limits.clip(tau_c)
-        freeze = windup_freeze(tau_c - tau, e)                            # (7.5)
-        if tau_applied is not None and self._tau_prev is not None:
-            freeze |= windup_freeze(self._tau_prev - tau_applied, e)
+        applied_excess = (self._tau_prev - tau_applied
+                          if tau_applied is not None and self._tau_prev is not None else None)
+        _, self._eps = windup_integral(eps, e, dt, self._eps_max, tau_c - tau,     # (7.5)
+                                       applied_excess)
         self._tau_prev = tau
-        eps_new = np.where(freeze, eps, eps + dt * e)
-        self._eps = np.minimum(np.maximum(eps_new, -self._eps_max), self._eps_max)
         return VelocityControlResult(
             tau=tau, tau_unsaturated=tau_c, e=e, s=s, eps=eps.copy(),
             disturbance_estimate=np.zeros(N_DOF), rbf_weight_norm=0.0, saturated=saturated)

@@ -1,8 +1,11 @@
 """Conditional anti-windup of the sliding-mode laws (spec 7.5).
 
 :func:`windup_freeze` decides per DOF whether the error integral (and the RBF column) is
-frozen; :func:`freeze_kernel` is its compiled scalar rule (numba), which the controllers'
-step kernels call.
+frozen; :func:`windup_integral` is the conditional integration itself, the one
+implementation of both sliding-mode controllers: ``eps`` held where frozen, else advanced by
+explicit Euler ``eps + dt e``, then clamped to ``+-eps_max``. Their compiled scalar rules
+(:func:`freeze_kernel`, :func:`integral_kernel`, numba) are what the NTSMC's step kernel
+calls; the SMC calls the array form.
 """
 
 from __future__ import annotations
@@ -11,7 +14,8 @@ from numba import njit
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ['FREEZE_TOL', 'windup_freeze', 'freeze_kernel', 'freeze_array_kernel']
+__all__ = ['FREEZE_TOL', 'windup_freeze', 'windup_integral', 'freeze_kernel',
+           'freeze_array_kernel', 'integral_kernel', 'integral_array_kernel']
 
 #: Threshold on ``|tau_a - tau_c|`` above which a DOF counts as saturated (spec 7.5) [N, N m].
 FREEZE_TOL = 1e-6
@@ -57,3 +61,64 @@ def windup_freeze(excess: NDArray[np.float64], e: NDArray[np.float64]) -> NDArra
     e = np.ascontiguousarray(e, dtype=float)
     e = np.ascontiguousarray(np.broadcast_to(e, excess.shape))
     return freeze_array_kernel(excess.ravel(), e.ravel()).reshape(excess.shape)
+
+
+@njit(cache=True)
+def integral_kernel(eps: float, e: float, dt: float, eps_max: float, excess: float,
+                    check_applied: bool, applied_excess: float) -> tuple[bool, float]:
+    """One DOF of :func:`windup_integral`: ``(frozen, eps_next)``."""
+    frozen = freeze_kernel(excess, e)
+    if check_applied:
+        frozen = frozen | freeze_kernel(applied_excess, e)
+    grown = eps if frozen else eps + dt * e
+    return frozen, min(max(grown, -eps_max), eps_max)
+
+
+@njit(cache=True)
+def integral_array_kernel(eps: NDArray[np.float64], e: NDArray[np.float64], dt: float,
+                          eps_max: NDArray[np.float64], excess: NDArray[np.float64],
+                          check_applied: bool, applied_excess: NDArray[np.float64]
+                          ) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
+    """:func:`integral_kernel` over 1-D arrays of one size."""
+    freeze, out = np.empty(eps.size, dtype=np.bool_), np.empty(eps.size)
+    for j in range(eps.size):
+        freeze[j], out[j] = integral_kernel(eps[j], e[j], dt, eps_max[j], excess[j],
+                                            check_applied, applied_excess[j])
+    return freeze, out
+
+
+def windup_integral(eps: NDArray[np.float64], e: NDArray[np.float64], dt: float,
+                    eps_max: NDArray[np.float64], excess: NDArray[np.float64],
+                    applied_excess: NDArray[np.float64] | None = None
+                    ) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
+    """Conditional integration of the velocity error with clamp (spec 7.5).
+
+    Parameters
+    ----------
+    eps : ndarray, shape (5,)
+        Error integral now [m, rad].
+    e : ndarray, shape (5,)
+        Velocity error ``nu - v_d`` [m/s, rad/s].
+    dt : float
+        Step [s].
+    eps_max : ndarray, shape (5,)
+        Clamp ``|eps| <= eps_max`` [m, rad].
+    excess : ndarray, shape (5,)
+        ``tau_c - tau``: the control law's output beyond the force box [N, N m].
+    applied_excess : ndarray, shape (5,), optional
+        The previous command minus what the allocator achieved for it [N, N m]; a DOF is also
+        frozen by this excess (:func:`windup_freeze` on it).
+
+    Returns
+    -------
+    freeze : ndarray of bool, shape (5,)
+        The DOFs held (the same mask freezes the RBF columns).
+    eps_next : ndarray, shape (5,)
+        ``eps`` where frozen, else ``eps + dt e``; clamped to ``+-eps_max``.
+    """
+    check = applied_excess is not None
+    return integral_array_kernel(
+        np.ascontiguousarray(eps, dtype=float), np.ascontiguousarray(e, dtype=float),
+        float(dt), np.ascontiguousarray(eps_max, dtype=float),
+        np.ascontiguousarray(excess, dtype=float), check,
+        np.ascontiguousarray(applied_excess if check else excess, dtype=float))

@@ -34,7 +34,7 @@ from auv_msgs_py.diagnostics import ERROR, WARN
 from auv_msgs_py.diagnostics_node import NodeDiagnostics
 from auv_msgs_py.node_main import run_node, StartupError
 from auv_msgs_py.params import declare, values
-from auv_msgs_py.qos import qos_for, RECORDER_QOS
+from auv_msgs_py.qos import publisher, qos_for, RECORDER_QOS
 
 
 class RecorderNode(Node):
@@ -77,7 +77,7 @@ class RecorderNode(Node):
                 or [n for n in names if n != manifest])
         self.wait_for = wait
         self.found_at: float | None = None
-        self.pub_ready = self.create_publisher(Bool, 'recorder/ready', qos_for('recorder/ready'))
+        self.pub_ready = publisher(self, 'recorder/ready')
         self.ready = False
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.05, self.check_ready, clock=steady)

@@ -16,7 +16,6 @@ message (missing axis, NaN) is refused with a throttled message and changes noth
 
 from __future__ import annotations
 
-from geometry_msgs.msg import TwistStamped
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Joy
@@ -27,7 +26,7 @@ from auv_msgs_py.contract import BODY_FRAME, DEFAULT_NAMESPACE
 from auv_msgs_py.input_guards import RejectionLog
 from auv_msgs_py.node_main import run_node, StartupError
 from auv_msgs_py.params import declare, ParamSpec, values
-from auv_msgs_py.qos import qos_for
+from auv_msgs_py.qos import publisher
 
 _D = TeleopConfig()
 _UNITS = ('m/s', 'm/s', 'm/s', 'rad/s', 'rad/s')
@@ -72,7 +71,7 @@ class TeleopNode(Node):
             raise StartupError(f'teleop: {exc}') from None
         self.frame = cfg['body_frame']
         self.rejections = RejectionLog(self.get_logger())
-        self.pub = self.create_publisher(TwistStamped, 'cmd_vel', qos_for('cmd_vel'))
+        self.pub = publisher(self, 'cmd_vel')
         self.create_subscription(Joy, '/joy', self.on_joy, JOY_QOS)
         self.create_timer(1.0 / cfg['rate'], self.tick)
         self.get_logger().info(f"teleop ready: {cfg['rate']:g} Hz, deadman button "

@@ -14,7 +14,6 @@ clock, with ``t`` measured from the node's start.
 
 from __future__ import annotations
 
-from geometry_msgs.msg import TwistStamped, WrenchStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
@@ -26,7 +25,7 @@ from auv_msgs_py.diagnostics_node import NodeDiagnostics
 from auv_msgs_py.input_guards import RejectionLog
 from auv_msgs_py.node_main import run_node, StartupError
 from auv_msgs_py.params import declare, values
-from auv_msgs_py.qos import qos_for
+from auv_msgs_py.qos import publisher, subscription
 
 
 class DisturbanceNode(Node):
@@ -41,16 +40,14 @@ class DisturbanceNode(Node):
             self.model = make_disturbance(spec_from_params(cfg))
         except (TypeError, ValueError) as exc:
             raise StartupError(f'disturbance: {exc}') from None
-        self.pub_current = self.create_publisher(
-            TwistStamped, 'disturbance/current', qos_for('disturbance/current'))
-        self.pub_wrench = self.create_publisher(
-            WrenchStamped, 'disturbance/wrench', qos_for('disturbance/wrench'))
+        self.pub_current = publisher(self, 'disturbance/current')
+        self.pub_wrench = publisher(self, 'disturbance/wrench')
         self.diag = NodeDiagnostics(self, 'disturbance', self.diagnostics, self.rejections)
         self.diag_samples = 0
         self.cfg = cfg
         if cfg['mode'] == 'lockstep':
             self.diag.add_input('clock', 1.0)       # the plant's ticks (lockstep only)
-            self.create_subscription(Clock, '/clock', self.on_clock, qos_for('/clock'))
+            subscription(self, '/clock', self.on_clock)
         elif cfg['mode'] == 'realtime':
             self.start_ns = self.get_clock().now().nanoseconds
             self.create_timer(1.0 / cfg['rate'], self.on_timer)

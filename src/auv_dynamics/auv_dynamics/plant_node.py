@@ -46,14 +46,10 @@ from __future__ import annotations
 
 import time
 
-from geometry_msgs.msg import TwistStamped, WrenchStamped
-from nav_msgs.msg import Odometry
 import numpy as np
 from rclpy.duration import Duration
 from rclpy.node import Node
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Bool, Float64MultiArray
+from std_msgs.msg import Bool
 
 from auv_dynamics.params import ConfigError, load_vehicle_file
 from auv_dynamics.plant import PitchLimitExceeded, Plant
@@ -69,7 +65,7 @@ from auv_msgs_py.input_guards import InputWatchdog, RejectionLog
 from auv_msgs_py.install_paths import default_config_path
 from auv_msgs_py.node_main import run_node, RunFinished, StartupError
 from auv_msgs_py.params import declare, values
-from auv_msgs_py.qos import qos_for
+from auv_msgs_py.qos import publisher, subscription
 
 
 class PlantNode(Node):
@@ -120,26 +116,20 @@ class PlantNode(Node):
                                 required=lockstep and cfg['lockstep.expect_disturbance'])
         self.diag_mark = (time.monotonic(), 0.0, 0)     # (wall, sim time, step) at a report
         self.diag_step_wall = time.monotonic()          # wall time the step index last moved
-        self.pub_odom = self.create_publisher(
-            Odometry, 'odometry', qos_for('odometry'))
-        self.pub_clock = (self.create_publisher(Clock, '/clock', qos_for('/clock'))
+        self.pub_odom = publisher(self, 'odometry')
+        self.pub_clock = (publisher(self, '/clock')
                           if cfg['mode'] == 'lockstep' else None)
-        self.create_subscription(JointState, 'thrusters/setpoint', self.on_setpoint,
-                                 qos_for('thrusters/setpoint'))
-        self.create_subscription(TwistStamped, 'disturbance/current', self.on_current,
-                                 qos_for('disturbance/current'))
-        self.create_subscription(WrenchStamped, 'disturbance/wrench', self.on_wrench,
-                                 qos_for('disturbance/wrench'))
+        subscription(self, 'thrusters/setpoint', self.on_setpoint)
+        subscription(self, 'disturbance/current', self.on_current)
+        subscription(self, 'disturbance/wrench', self.on_wrench)
         if cfg['mode'] == 'lockstep':
-            self.create_subscription(Bool, 'recorder/ready', self.on_recorder_ready,
-                                     qos_for('recorder/ready'))
+            subscription(self, 'recorder/ready', self.on_recorder_ready)
             self.create_timer(0.05, self.lockstep_watchdog)
         else:
             self.create_timer(cfg['dt'], self.realtime_tick)
         # Created in both modes (the recorder waits for a publisher of every recorded topic);
         # published in real time only (a lockstep step is dt with the inputs stamped t_n).
-        self.pub_status = self.create_publisher(
-            Float64MultiArray, 'plant/status', qos_for('plant/status'))
+        self.pub_status = publisher(self, 'plant/status')
         self.rt_start_ns: int | None = None       # ROS time of the first real-time tick
         self.rt_last_ns: int | None = None        # ROS time the state is at
         self.overruns = 0

@@ -44,12 +44,10 @@ missing: it is not answered (throttled warning).
 
 from __future__ import annotations
 
-from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry, Path
 import numpy as np
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from std_msgs.msg import Float64MultiArray
 
 from auv_guidance_mpc.core import GuidanceCore, MODES, STATUS_FIELDS
 from auv_guidance_mpc.node_config import PARAMS, PATH_STAMPS, settings_from_params
@@ -61,7 +59,7 @@ from auv_msgs_py.input_guards import InputWatchdog, RejectionLog, StampedAnswers
 from auv_msgs_py.navigation import derived_timeout, RollMonitor
 from auv_msgs_py.node_main import run_node, StartupError
 from auv_msgs_py.params import declare, values
-from auv_msgs_py.qos import odometry_qos, qos_for
+from auv_msgs_py.qos import odometry_qos, publisher, subscription
 
 #: Topic of the paths given at run time, and its QoS (reliable: a path must not be lost).
 PATH_TOPIC = 'guidance/path'
@@ -91,13 +89,10 @@ class GuidanceNode(Node):
             raise StartupError(f'guidance: {exc}') from None
         self.cfg = cfg
         self.roll_monitor = RollMonitor()
-        self.pub_cmd = self.create_publisher(TwistStamped, 'cmd_vel',
-                                             qos_for('cmd_vel'))
-        self.pub_ref = self.create_publisher(Odometry, 'guidance/reference',
-                                             qos_for('guidance/reference'))
-        self.pub_status = self.create_publisher(Float64MultiArray, 'guidance/status',
-                                                qos_for('guidance/status'))
-        self.create_subscription(Odometry, 'odometry', self.on_odometry, odom_qos)
+        self.pub_cmd = publisher(self, 'cmd_vel')
+        self.pub_ref = publisher(self, 'guidance/reference')
+        self.pub_status = publisher(self, 'guidance/status')
+        subscription(self, 'odometry', self.on_odometry, odom_qos)
         self.create_subscription(Path, PATH_TOPIC, self.on_path, PATH_QOS)
         self.odom_watch = InputWatchdog(self, odom_timeout, 'odometry',
                                         'zero velocity command', self.publish_safe)

@@ -61,10 +61,9 @@ class NodeDiagnostics:
 
     def __init__(self, node, what: str, collect: Callable[[], dict] | None = None,
                  rejections=None, now_ns: Callable[[], int] | None = None) -> None:
-        from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.clock import Clock, ClockType
 
-        from auv_msgs_py.qos import qos_for
+        from auv_msgs_py.qos import publisher
 
         self._node = node
         self._now = now_ns if now_ns is not None else (
@@ -78,8 +77,7 @@ class NodeDiagnostics:
         self._last_ns = 0
         self._next_ns = 0
         self.published = 0
-        self.pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
-                                         qos_for(DIAGNOSTICS_TOPIC))
+        self.pub = publisher(node, DIAGNOSTICS_TOPIC)
         self._timer = node.create_timer(POLL_PERIOD, self._poll,
                                         clock=Clock(clock_type=ClockType.STEADY_TIME))
 

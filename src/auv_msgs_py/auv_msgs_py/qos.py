@@ -1,13 +1,18 @@
-"""QoS profiles of the contract (see :mod:`auv_msgs_py.contract`)."""
+"""QoS profiles of the contract (see :mod:`auv_msgs_py.contract`), and the node-side
+endpoints made from the contract table: :func:`publisher` and :func:`subscription` take a
+topic's name, message type and QoS from :data:`auv_msgs_py.contract.TOPICS`, so a node names
+a topic by its key only."""
 
 from __future__ import annotations
 
+from typing import Any
+
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from auv_msgs_py.contract import topic
+from auv_msgs_py.contract import message_class, topic
 
 __all__ = ['COMMAND_QOS', 'LATCHED_QOS', 'CLOCK_QOS', 'RECORDER_QOS', 'SENSOR_QOS', 'qos_for',
-           'odometry_qos', 'ODOM_QOS_CHOICES']
+           'odometry_qos', 'ODOM_QOS_CHOICES', 'publisher', 'subscription']
 
 #: Reliable, depth 1000 (10 s at 100 Hz): lockstep needs every message, and a recorder that
 #: falls behind for a while must still get every one (a reliable writer drops unacknowledged
@@ -63,3 +68,22 @@ def odometry_qos(choice: str, sim_time: bool) -> QoSProfile:
     if choice == 'reliable' or (choice == 'auto' and sim_time):
         return qos_for('/auv/odometry')
     return SENSOR_QOS
+
+
+def publisher(node: Any, name: str, qos: QoSProfile | None = None) -> Any:
+    """A publisher of contract topic ``name`` on ``node``: the topic's relative name (so it
+    resolves in the node's namespace), its message type and, unless ``qos`` is given, its
+    QoS profile from the contract table."""
+    t = topic(name)
+    return node.create_publisher(message_class(t.type), t.relative,
+                                 qos_for(name) if qos is None else qos)
+
+
+def subscription(node: Any, name: str, callback: Any, qos: QoSProfile | None = None,
+                 **kwargs: Any) -> Any:
+    """A subscription of ``node`` to contract topic ``name`` (name, type and QoS as in
+    :func:`publisher`); ``kwargs`` go to ``create_subscription`` (``raw``,
+    ``event_callbacks``)."""
+    t = topic(name)
+    return node.create_subscription(message_class(t.type), t.relative, callback,
+                                    qos_for(name) if qos is None else qos, **kwargs)

@@ -33,8 +33,7 @@ from __future__ import annotations
 from geometry_msgs.msg import WrenchStamped
 import numpy as np
 from rclpy.duration import Duration
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Bool, Float64MultiArray
+from std_msgs.msg import Bool
 from std_srvs.srv import SetBool
 
 from auv_msgs_py import conversions as cv
@@ -45,7 +44,7 @@ from auv_msgs_py.diagnostics_node import NodeDiagnostics
 from auv_msgs_py.input_guards import InputWatchdog, RejectionLog
 from auv_msgs_py.install_paths import default_config_path
 from auv_msgs_py.node_main import run_node
-from auv_msgs_py.qos import qos_for
+from auv_msgs_py.qos import publisher, subscription
 from auv_thrust_alloc.managed_node import ManagedNode
 from auv_thrust_alloc.node_config import allocator_from_params, PARAMS, status_fields
 
@@ -76,14 +75,10 @@ class AllocatorNode(ManagedNode):
         self.cfg = cfg
         self.armed = False
         self.last_stamp = None
-        self.pub_setpoint = self.own(self.create_publisher(
-            JointState, 'thrusters/setpoint', qos_for('thrusters/setpoint')))
-        self.pub_status = self.own(self.create_publisher(
-            Float64MultiArray, 'thrusters/status', qos_for('thrusters/status')))
-        self.pub_armed = self.own(self.create_publisher(Bool, 'armed',
-                                                        qos_for('armed')))
-        self.own(self.create_subscription(WrenchStamped, 'wrench_cmd', self.on_wrench,
-                                          qos_for('wrench_cmd')))
+        self.pub_setpoint = self.own(publisher(self, 'thrusters/setpoint'))
+        self.pub_status = self.own(publisher(self, 'thrusters/status'))
+        self.pub_armed = self.own(publisher(self, 'armed'))
+        self.own(subscription(self, 'wrench_cmd', self.on_wrench))
         self.own(self.create_service(SetBool, '~/arm', self.on_arm))
         self.wrench_watch = InputWatchdog(self, cfg['wrench_timeout'], 'wrench',
                                           'zero thrust (safe output)', self.publish_zero)

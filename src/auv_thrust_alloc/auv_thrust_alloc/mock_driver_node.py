@@ -37,7 +37,7 @@ from auv_msgs_py.input_guards import InputWatchdog, RejectionLog
 from auv_msgs_py.install_paths import default_config_path
 from auv_msgs_py.node_main import run_node
 from auv_msgs_py.params import ParamSpec
-from auv_msgs_py.qos import qos_for
+from auv_msgs_py.qos import publisher, subscription
 from auv_thrust_alloc.managed_node import ManagedNode
 from auv_thrust_alloc.node_config import AUTOSTART, thruster_config
 
@@ -74,12 +74,9 @@ class MockDriverNode(ManagedNode):
         self.lo, self.hi = np.asarray(geometry.t_min), np.asarray(geometry.t_max)
         self.armed = False
         self.setpoint = np.zeros(5)
-        self.pub = self.own(self.create_publisher(JointState, 'thrusters/applied',
-                                                  qos_for('thrusters/applied')))
-        self.own(self.create_subscription(JointState, 'thrusters/setpoint',
-                                          self.on_setpoint, qos_for('thrusters/setpoint')))
-        self.own(self.create_subscription(Bool, 'armed', self.on_armed,
-                                          qos_for('armed')))
+        self.pub = self.own(publisher(self, 'thrusters/applied'))
+        self.own(subscription(self, 'thrusters/setpoint', self.on_setpoint))
+        self.own(subscription(self, 'armed', self.on_armed))
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.setpoint_watch = InputWatchdog(self, cfg['setpoint_timeout'], 'setpoint',
                                             'zero thrust', lambda now_ns: self.tick(),

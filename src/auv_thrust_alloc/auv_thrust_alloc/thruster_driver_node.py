@@ -41,7 +41,7 @@ from auv_msgs_py import conversions as cv
 from auv_msgs_py.contract import THRUSTER_NAMES
 from auv_msgs_py.input_guards import InputWatchdog, RejectionLog
 from auv_msgs_py.node_main import run_node
-from auv_msgs_py.qos import qos_for
+from auv_msgs_py.qos import publisher, qos_for, subscription
 from auv_thrust_alloc.driver_config import PARAMS, pwm_map_from_params
 from auv_thrust_alloc.managed_node import ManagedNode
 from auv_thrust_alloc.pwm_backends import make_backend
@@ -86,14 +86,11 @@ class ThrusterDriverNode(ManagedNode):
         self.backend = backend
         self.init_until = self.steady.now().nanoseconds + int(cfg['esc_init_time'] * 1e9)
         self.last_tick = None
-        self.pub = self.own(self.create_publisher(JointState, 'thrusters/applied',
-                                                  qos_for('thrusters/applied')))
+        self.pub = self.own(publisher(self, 'thrusters/applied'))
         self.pub_status = self.own(self.create_publisher(Float64MultiArray, STATUS_TOPIC,
                                                          qos_for('thrusters/applied')))
-        self.own(self.create_subscription(JointState, 'thrusters/setpoint',
-                                          self.on_setpoint, qos_for('thrusters/setpoint')))
-        self.own(self.create_subscription(Bool, 'armed', self.on_armed,
-                                          qos_for('armed')))
+        self.own(subscription(self, 'thrusters/setpoint', self.on_setpoint))
+        self.own(subscription(self, 'armed', self.on_armed))
         self.own(self.create_subscription(Bool, cfg['kill_topic'], self.on_kill, KILL_QOS))
         self.watch = InputWatchdog(self, cfg['setpoint_timeout'], 'setpoint', 'neutral',
                                    lambda now_ns: self.tick(), clock=self.steady)

@@ -48,12 +48,11 @@ odometry has its own ``odom_timeout`` (same rule). Timeouts left at 0 are 1.7 pe
 
 from __future__ import annotations
 
-from geometry_msgs.msg import TwistStamped, WrenchStamped
+from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
-from std_msgs.msg import Float64MultiArray
 
 from auv_msgs_py import conversions as cv
 from auv_msgs_py.contract import DEFAULT_NAMESPACE
@@ -65,7 +64,7 @@ from auv_msgs_py.install_paths import default_config_path
 from auv_msgs_py.navigation import derived_timeout, RollMonitor
 from auv_msgs_py.node_main import run_node, StartupError
 from auv_msgs_py.params import declare, values
-from auv_msgs_py.qos import odometry_qos, qos_for
+from auv_msgs_py.qos import odometry_qos, publisher, subscription
 from auv_velocity_ntsmc.core import VelocityCore
 from auv_velocity_ntsmc.node_config import command_mode, PARAMS, settings_from_params, TUNABLE
 
@@ -99,14 +98,10 @@ class VelocityControllerNode(Node):
         self.resume = False                      # latest mode: restart the law (a gap)
         self.roll_monitor = RollMonitor()
         self.pending = None                      # validated settings to swap in
-        self.pub_wrench = self.create_publisher(WrenchStamped, 'wrench_cmd',
-                                                qos_for('wrench_cmd'))
-        self.pub_status = self.create_publisher(
-            Float64MultiArray, 'velocity_controller/status',
-            qos_for('velocity_controller/status'))
-        self.create_subscription(Odometry, 'odometry', self.on_odometry, odom_qos)
-        self.create_subscription(TwistStamped, 'cmd_vel', self.on_command,
-                                 qos_for('cmd_vel'))
+        self.pub_wrench = publisher(self, 'wrench_cmd')
+        self.pub_status = publisher(self, 'velocity_controller/status')
+        subscription(self, 'odometry', self.on_odometry, odom_qos)
+        subscription(self, 'cmd_vel', self.on_command)
         if self.mode == 'stamp':
             self.input_watch = InputWatchdog(self, input_timeout, 'command/odometry',
                                              'zero wrench', self.publish_safe)

@@ -71,11 +71,17 @@ def test_names_in_a_namespace():
 
 
 def _endpoint_names(path: pathlib.Path):
-    """(line, name) of every constant topic name given to create_publisher/subscription."""
+    """(line, name) of every constant topic name given to create_publisher/subscription or
+    to the contract-table helpers ``publisher(node, name)`` / ``subscription(node, name, ...)``
+    of auv_msgs_py.qos (the name is the second argument of all four)."""
     for node in ast.walk(ast.parse(path.read_text())):
-        if (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
-                and node.func.attr in ('create_publisher', 'create_subscription')
-                and len(node.args) >= 2 and isinstance(node.args[1], ast.Constant)):
+        if not isinstance(node, ast.Call):
+            continue
+        func = node.func
+        direct = (isinstance(func, ast.Attribute)
+                  and func.attr in ('create_publisher', 'create_subscription'))
+        helper = isinstance(func, ast.Name) and func.id in ('publisher', 'subscription')
+        if (direct or helper) and len(node.args) >= 2 and isinstance(node.args[1], ast.Constant):
             yield node.lineno, node.args[1].value
 
 

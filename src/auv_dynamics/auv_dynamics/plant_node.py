@@ -32,7 +32,7 @@ the stamp of its setpoint, the current and wrench and their stamps (stamps as ``
 nanosec]``; ``-1`` when none) so that a bag can be replayed step by step. The latest
 setpoints are used while their data is younger than ``input_timeout`` (ROS time minus the
 setpoint's stamp, the odometry sample it answers;
-:class:`auv_msgs_py.node_runtime.Staleness`), otherwise zero thrust (safe output). A setpoint
+:class:`auv_msgs_py.input_guards.Staleness`), otherwise zero thrust (safe output). A setpoint
 already older than ``input_timeout`` on arrival is not used.
 
 Start: the relative velocity starts from the current stamped 0 (``Plant.reset(current0=...)``),
@@ -46,36 +46,26 @@ from __future__ import annotations
 
 import time
 
-from geometry_msgs.msg import TwistStamped, WrenchStamped
-from nav_msgs.msg import Odometry
 import numpy as np
 from rclpy.duration import Duration
 from rclpy.node import Node
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Bool, Float64MultiArray
+from std_msgs.msg import Bool
 
 from auv_dynamics.params import ConfigError, load_vehicle_file
 from auv_dynamics.plant import PitchLimitExceeded, Plant
 from auv_dynamics.plant_config import PARAMS
+from auv_dynamics.thrust_table import load_table
+from auv_dynamics.thrusters import thruster_geometry, ThrusterModel
 from auv_msgs_py import conversions as cv
 from auv_msgs_py.contract import DEFAULT_NAMESPACE
 from auv_msgs_py.diagnostics import ERROR, STALL_ERROR_PERIODS, WARN
 from auv_msgs_py.diagnostics_node import NodeDiagnostics
 from auv_msgs_py.geometry import time_to_ns
-from auv_msgs_py.node_runtime import (
-    InputWatchdog,
-    RejectionLog,
-    run_node,
-    RunFinished,
-    StartupError,
-)
+from auv_msgs_py.input_guards import InputWatchdog, RejectionLog
+from auv_msgs_py.install_paths import default_config_path
+from auv_msgs_py.node_main import run_node, RunFinished, StartupError
 from auv_msgs_py.params import declare, values
-from auv_msgs_py.qos import qos_for
-from auv_msgs_py.shared import default_config_path
-from auv_thrust_alloc.allocation import allocation_matrix
-from auv_thrust_alloc.node_config import thruster_config
-from auv_thrust_alloc.pwm import load_table, through_table
+from auv_msgs_py.qos import publisher, subscription
 
 
 class PlantNode(Node):
@@ -91,21 +81,19 @@ class PlantNode(Node):
         path = cfg['vehicle_file'] or default_config_path('auv_dynamics', 'vehicle.yaml')
         try:
             params, thr = load_vehicle_file(path)
-            thrusters = thruster_config(thr)
-            self.thrust_table = (load_table(cfg['thruster_table']) if cfg['thruster_table']
-                                 else None)           # optional: the thrusters' real limits
+            table = (load_table(cfg['thruster_table']) if cfg['thruster_table']
+                     else None)                       # optional: the thrusters' real limits
+            self.thrusters = ThrusterModel(thruster_geometry(thr), table)
             self.plant = Plant(params, dt=cfg['dt'], substeps=cfg['substeps'],
                                eta0=cfg['initial_pose'], nu0=cfg['initial_velocity'])
         except (ConfigError, ValueError, TypeError) as exc:
             raise StartupError(f'plant: {exc}') from None
         self.cfg = cfg
-        self.B = allocation_matrix(thrusters.l_y, thrusters.l_z)
-        self.t_min = np.asarray(thrusters.t_min)
-        self.t_max = np.asarray(thrusters.t_max)
         self.dt_ns = time_to_ns(cfg['dt'])
         self.step_index = 0
         self.progress_every = max(1, int(round(5.0 / cfg['dt'])))   # log every 5 s sim time
-        self.thrust = np.zeros(5)
+        self.thrust = np.zeros(5)                   # applied: the setpoint through the model
+        self.tau_thrust = np.zeros(5)               # B_T @ thrust [N, N m]
         self.thrust_ns: int | None = None           # stamp of the setpoint in use
         self.setpoint_watch = (InputWatchdog(self, cfg['input_timeout'], 'setpoint',
                                              'zero thrust (safe output)')
@@ -128,26 +116,20 @@ class PlantNode(Node):
                                 required=lockstep and cfg['lockstep.expect_disturbance'])
         self.diag_mark = (time.monotonic(), 0.0, 0)     # (wall, sim time, step) at a report
         self.diag_step_wall = time.monotonic()          # wall time the step index last moved
-        self.pub_odom = self.create_publisher(
-            Odometry, 'odometry', qos_for('odometry'))
-        self.pub_clock = (self.create_publisher(Clock, '/clock', qos_for('/clock'))
+        self.pub_odom = publisher(self, 'odometry')
+        self.pub_clock = (publisher(self, '/clock')
                           if cfg['mode'] == 'lockstep' else None)
-        self.create_subscription(JointState, 'thrusters/setpoint', self.on_setpoint,
-                                 qos_for('thrusters/setpoint'))
-        self.create_subscription(TwistStamped, 'disturbance/current', self.on_current,
-                                 qos_for('disturbance/current'))
-        self.create_subscription(WrenchStamped, 'disturbance/wrench', self.on_wrench,
-                                 qos_for('disturbance/wrench'))
+        subscription(self, 'thrusters/setpoint', self.on_setpoint)
+        subscription(self, 'disturbance/current', self.on_current)
+        subscription(self, 'disturbance/wrench', self.on_wrench)
         if cfg['mode'] == 'lockstep':
-            self.create_subscription(Bool, 'recorder/ready', self.on_recorder_ready,
-                                     qos_for('recorder/ready'))
+            subscription(self, 'recorder/ready', self.on_recorder_ready)
             self.create_timer(0.05, self.lockstep_watchdog)
         else:
             self.create_timer(cfg['dt'], self.realtime_tick)
         # Created in both modes (the recorder waits for a publisher of every recorded topic);
         # published in real time only (a lockstep step is dt with the inputs stamped t_n).
-        self.pub_status = self.create_publisher(
-            Float64MultiArray, 'plant/status', qos_for('plant/status'))
+        self.pub_status = publisher(self, 'plant/status')
         self.rt_start_ns: int | None = None       # ROS time of the first real-time tick
         self.rt_last_ns: int | None = None        # ROS time the state is at
         self.overruns = 0
@@ -171,9 +153,7 @@ class PlantNode(Node):
         self.diag.arrived('setpoint', ns)
         if self.setpoint_watch is not None and not self.setpoint_watch.fresh(ns):
             return                                  # realtime: too old to apply
-        self.thrust = np.clip(thrust, self.t_min, self.t_max)
-        if self.thrust_table is not None:
-            self.thrust = through_table(self.thrust_table, self.thrust)
+        self.thrust, self.tau_thrust = self.thrusters.apply(thrust)
         self.thrust_ns = ns
         self.try_advance()
 
@@ -263,9 +243,8 @@ class PlantNode(Node):
                 self.get_logger().warning(f'{pub.topic_name}: not all subscribers acknowledged')
 
     def advance(self) -> None:
-        tau = self.B @ self.thrust
         try:
-            self.plant.step(tau, self.current, self.wrench)
+            self.plant.step(self.tau_thrust, self.current, self.wrench)
         except (PitchLimitExceeded, FloatingPointError) as exc:
             self.get_logger().fatal(f'simulation lost: {exc}')
             raise RunFinished(1) from None
@@ -288,7 +267,7 @@ class PlantNode(Node):
                                       'last tick): tick skipped', throttle_duration_sec=1.0)
             return
         if not self.setpoint_watch.poll(now):
-            self.thrust = np.zeros(5)
+            self.thrust, self.tau_thrust = np.zeros(5), np.zeros(5)
             self.thrust_ns = None
         margin = self.cfg['realtime.overrun_margin']
         if elapsed_ns > self.dt_ns + time_to_ns(margin) and not last:
@@ -299,7 +278,7 @@ class PlantNode(Node):
                 f'{self.overruns} so far', throttle_duration_sec=1.0)
         elapsed = elapsed_ns / 1e9
         try:
-            self.plant.advance(elapsed, self.B @ self.thrust, self.current, self.wrench)
+            self.plant.advance(elapsed, self.tau_thrust, self.current, self.wrench)
         except (PitchLimitExceeded, FloatingPointError) as exc:
             self.get_logger().fatal(f'simulation lost: {exc}')
             raise RunFinished(1) from None

@@ -50,16 +50,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from auv_dynamics.model import forces_kernel, VehicleModel
-from auv_velocity_ntsmc.common import (
-    config_scalar,
-    config_vector,
-    freeze_kernel,
-    N_DOF,
-    sig_kernel,
-    step_inputs,
-    TauLimits,
-    VelocityControlResult,
-)
+from auv_msgs_py.validation import as_scalar, as_tuple
+from auv_velocity_ntsmc.limits import N_DOF, step_inputs, TauLimits, VelocityControlResult
 from auv_velocity_ntsmc.rbf import (
     rbf_output_kernel,
     rbf_rate_kernel,
@@ -67,6 +59,8 @@ from auv_velocity_ntsmc.rbf import (
     RbfCompensator,
     RbfConfig,
 )
+from auv_velocity_ntsmc.sig import sig_kernel
+from auv_velocity_ntsmc.windup import integral_kernel
 
 __all__ = ['NtsmcConfig', 'NtsmcController']
 
@@ -156,11 +150,9 @@ def law_kernel(coef: NDArray[np.float64], gains: NDArray[np.float64], p: float, 
     for j in range(N_DOF):
         tau[j] = min(max(tau_c[j], lo[j]), hi[j])
         saturated[j] = tau_c[j] > hi[j] or tau_c[j] < lo[j]
-        freeze[j] = freeze_kernel(tau_c[j] - tau[j], e[j])
-        if check_applied:
-            freeze[j] = freeze[j] | freeze_kernel(tau_prev[j] - tau_applied[j], e[j])
-        grown = eps[j] if freeze[j] else eps[j] + dt * e[j]
-        eps_next[j] = min(max(grown, -eps_max[j]), eps_max[j])
+        freeze[j], eps_next[j] = integral_kernel(eps[j], e[j], dt, eps_max[j],     # (7.5)
+                                                 tau_c[j] - tau[j], check_applied,
+                                                 tau_prev[j] - tau_applied[j])
     w_next = w
     if has_rbf:
         gate = np.empty(N_DOF, dtype=np.bool_)
@@ -230,12 +222,10 @@ class NtsmcConfig:
             raise ValueError(
                 f'alpha/beta: must lie in (1, 2) for a non-singular terminal surface, got '
                 f'{self.alpha}/{self.beta} = {ratio:.4g}')
-        object.__setattr__(self, 'delta', config_vector('delta', self.delta))
-        object.__setattr__(self, 'K', config_vector('K', self.K))
-        object.__setattr__(self, 'kappa', config_vector('kappa', self.kappa, strict=False))
-        object.__setattr__(self, 'gamma', config_scalar('gamma', self.gamma))
-        object.__setattr__(self, 'eps_max',
-                           config_vector('eps_max', self.eps_max, strict=False))
+        for name, strict in (('delta', True), ('K', True), ('kappa', False), ('eps_max', False)):
+            object.__setattr__(self, name, as_tuple(name, getattr(self, name), N_DOF, lower=0.0,
+                                                    strict=strict))
+        object.__setattr__(self, 'gamma', as_scalar('gamma', self.gamma, lower=0.0, strict=True))
         if not isinstance(self.limits, TauLimits):
             raise ValueError(f'limits: expected TauLimits, got {type(self.limits).__name__}')
         lz = self.linear_zone

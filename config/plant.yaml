@@ -15,5 +15,5 @@
     mode: 'lockstep'  # 'lockstep' (owns /clock, waits for commands) or 'realtime' (read-only)
     realtime.overrun_margin: 0.01  # realtime: a tick whose interval exceeds dt + this margin is an overrun (counted in /auv/plant/status, warned); the default flags a missed period [s] range 0..10
     substeps: 1  # RK4 sub-steps per step [-] range 1..100 (read-only)
-    thruster_table: ''  # thrust-vs-PWM table file (auv_thrust_alloc.pwm): the thrust applied is the setpoint through the table, so a simulation sees what the thrusters can give (empty: off, the vehicle's limits only) (read-only)
+    thruster_table: ''  # thrust-vs-PWM table file (auv_dynamics.thrust_table): the thrust applied is the setpoint through the table, so a simulation sees what the thrusters can give (empty: off, the vehicle's limits only) (read-only)
     vehicle_file: ''  # vehicle YAML (empty: share/auv_dynamics/config/vehicle.yaml) (read-only)

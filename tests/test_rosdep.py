@@ -179,4 +179,4 @@ def test_the_checks_catch_what_issue_11_found(tmp_path):
     assert resolve_problem('auv_msgs_py') is None
     problems = module_problems('auv_guidance_mpc', {'rclpy': {'exec_depend'}})
     assert any(p.startswith('numpy') for p in problems)
-    assert any(p.startswith('std_msgs') for p in problems)
+    assert any(p.startswith('nav_msgs') for p in problems)

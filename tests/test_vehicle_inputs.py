@@ -264,6 +264,103 @@ def test_external_cmd_vel_moves_the_vehicle_and_the_wrench_stops_within_the_time
             'input_timeout_s': timeout})
 
 
+def test_a_command_deadline_before_any_odometry_sends_nothing_and_stamps_never_go_back(
+        tmp_path):
+    """Latest mode: the command's deadline passing before the first odometry sample has no
+    sample to answer, so no wrench goes out (before this, one stamped with the deadline's
+    time did, and the first sample, stamped before it, then went backwards at the
+    allocator: seen on a loaded machine); the samples that follow are answered in order."""
+    from geometry_msgs.msg import TwistStamped, WrenchStamped
+    from nav_msgs.msg import Odometry
+
+    params = realtime_params()
+    vc = params['velocity_controller']
+    vc.update(command_mode='latest', input_timeout=0.2, odom_timeout=0.3)
+    proc = start_node('auv_velocity_ntsmc', 'velocity_controller', 'velocity_controller',
+                      vc, tmp_path)
+    eta = np.array([0.0, 10.0, 0.0, 0.0, 0.0])
+    command = np.array([0.3, 0.0, 0.0, 0.0, 0.0])
+    try:
+        with ros_context() as ctx:
+            pl = Player(ctx)
+            cmd_pub = pl.publisher(TwistStamped, '/auv/cmd_vel')
+            odom_pub = pl.publisher(Odometry, '/auv/odometry', pl.sensor_qos)
+            pl.record(WrenchStamped, '/auv/wrench_cmd')
+            assert pl.wait(lambda: cmd_pub.get_subscription_count() >= 1
+                           and odom_pub.get_subscription_count() >= 1)
+            early = pl.now() - 50_000_000           # a sample taken before the deadline
+            cmd_pub.publish(pl.cv.twist_to_msg(pl.now(), command))
+            pl.spin(0.6)                                # past the 0.2 s command deadline
+            assert pl.got['/auv/wrench_cmd'] == []      # nothing answered: nothing sent
+
+            def publish():
+                ns = pl.now()
+                cmd_pub.publish(pl.cv.twist_to_msg(ns, command))
+                odom_pub.publish(pl.cv.odometry_to_msg(ns, eta, np.zeros(5)))
+
+            cmd_pub.publish(pl.cv.twist_to_msg(pl.now(), command))
+            odom_pub.publish(pl.cv.odometry_to_msg(early, eta, np.zeros(5)))
+            assert pl.wait(lambda: len(pl.got['/auv/wrench_cmd']) >= 10, every=publish,
+                           period=0.05)
+            pl.close()
+    finally:
+        assert stop(proc) in (0, -2)
+    stamps = [pl.cv.wrench_from_msg(m)[0] for _, m in pl.got['/auv/wrench_cmd']]
+    assert stamps == sorted(stamps), stamps
+    log = (tmp_path / 'velocity_controller.log').read_text()
+    assert 'stamp went backwards' not in log, log
+
+
+def test_a_pair_answered_after_the_deadline_goes_out_in_stamp_order(tmp_path):
+    """Stamp mode: the deadline's zero wrench carries the stamp of the newest pair answered,
+    so a pair stamped after that one but before the deadline's time, delayed yet still fresh,
+    is answered in order (the zero wrench stamped at the deadline's time made that answer go
+    backwards at the allocator: seen on a loaded machine)."""
+    from geometry_msgs.msg import TwistStamped, WrenchStamped
+    from nav_msgs.msg import Odometry
+
+    params = realtime_params()
+    vc = params['velocity_controller']
+    vc.update(command_mode='stamp', input_timeout=1.0)
+    proc = start_node('auv_velocity_ntsmc', 'velocity_controller', 'velocity_controller',
+                      vc, tmp_path)
+    eta = np.array([0.0, 10.0, 0.0, 0.0, 0.0])
+    command = np.array([0.3, 0.0, 0.0, 0.0, 0.0])
+    try:
+        with ros_context() as ctx:
+            pl = Player(ctx)
+            cmd_pub = pl.publisher(TwistStamped, '/auv/cmd_vel')
+            odom_pub = pl.publisher(Odometry, '/auv/odometry', pl.sensor_qos)
+            pl.record(WrenchStamped, '/auv/wrench_cmd')
+            sent = []
+
+            def pair(ns=None):
+                ns = pl.now() if ns is None else ns
+                sent.append(ns)
+                cmd_pub.publish(pl.cv.twist_to_msg(ns, command))
+                odom_pub.publish(pl.cv.odometry_to_msg(ns, eta, np.zeros(5)))
+
+            assert pl.wait(lambda: cmd_pub.get_subscription_count() >= 1
+                           and odom_pub.get_subscription_count() >= 1)
+            assert pl.wait(lambda: len(pl.got['/auv/wrench_cmd']) >= 5, every=pair,
+                           period=0.05)
+            last = sent[-1]                              # then nothing until the deadline
+            assert pl.wait(lambda: any(np.all(pl.cv.wrench_from_msg(m)[1] == 0.0)
+                                       for _, m in pl.got['/auv/wrench_cmd']))
+            delayed = last + 900_000_000      # before the deadline's time (last + 1 s), fresh
+            pair(delayed)
+            assert pl.wait(lambda: any(pl.cv.wrench_from_msg(m)[0] == delayed
+                                       for _, m in pl.got['/auv/wrench_cmd']))
+            pl.close()
+    finally:
+        assert stop(proc) in (0, -2)
+    out = [pl.cv.wrench_from_msg(m) for _, m in pl.got['/auv/wrench_cmd']]
+    stamps = [ns for ns, _ in out]
+    assert stamps == sorted(stamps), stamps
+    zeros = [ns for ns, tau in out if np.all(tau == 0.0)]
+    assert zeros and zeros[0] <= last, (zeros, last)   # a sample's stamp, not the deadline's
+
+
 def _guidance(tmp_path, extra=None):
     params = {'method': 'pd', 'odom_qos': 'reliable', 'odom_timeout': 1.0, **(extra or {})}
     return start_node('auv_guidance_mpc', 'guidance', 'guidance', params, tmp_path)
@@ -363,7 +460,7 @@ def test_a_path_sent_mid_run_is_followed_and_malformed_ones_are_refused(tmp_path
         assert stop(proc) in (0, -2)
     log = (tmp_path / 'guidance.log').read_text()
     assert 'new path: 2 poses' in log
-    assert 'rejected path (the reference in use is kept): path pose 0 position: contains ' \
-           'NaN' in log
+    assert 'rejected path (the reference in use is kept): path pose 0 position: expected ' \
+           'shape (3,) of finite numbers, got NaN at index 0' in log
     assert 'strictly increasing' in log
     assert "path: frame_id 'map', expected 'odom_ned'" in log

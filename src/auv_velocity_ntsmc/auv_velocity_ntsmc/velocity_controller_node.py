@@ -15,8 +15,9 @@ same stamp, so pairing by stamp makes the loop deterministic (lockstep) and adds
 the vehicle; each odometry sample is answered with the newest command while it is younger
 than ``input_timeout`` (by its stamp; a zero stamp is judged by arrival), else with a zero
 wrench (``stale = 1``), which the command's deadline timer also publishes the moment it
-passes. Every output of this mode carries the stamp of an odometry sample (the safe output
-that of the newest one), so its stamps never go backwards. After a zero wrench the law
+passes. In both modes every output carries the stamp of an odometry sample (a deadline's
+safe output that of the newest sample answered; none before the first), so the stamps never
+go backwards. After a zero wrench the law
 restarts (:meth:`~auv_velocity_ntsmc.core.VelocityCore.resume`): the first step is not taken
 over the whole gap. With the guidance as the sender
 the command used is the one answering the previous sample (one navigation period older
@@ -104,14 +105,14 @@ class VelocityControllerNode(Node):
         subscription(self, 'cmd_vel', self.on_command)
         if self.mode == 'stamp':
             self.input_watch = InputWatchdog(self, input_timeout, 'command/odometry',
-                                             'zero wrench', self.publish_safe)
+                                             'zero wrench', self.on_input_stale)
             self.answers = StampedAnswers(self.rejections, 'sample', self.input_watch)
             self.odom_watch = None
         else:
             self.input_watch = InputWatchdog(self, input_timeout, 'command', 'zero wrench',
                                              self.on_command_stale)
             self.odom_watch = InputWatchdog(self, odom_timeout, 'odometry', 'zero wrench',
-                                            self.on_odometry_stale)
+                                            self.on_input_stale)
             self.answers = StampedAnswers(self.rejections, 'odometry', self.odom_watch)
         self.diag = NodeDiagnostics(self, 'velocity control', self.diagnostics, self.rejections)
         self.diag.add_input('command', input_timeout)
@@ -205,13 +206,19 @@ class VelocityControllerNode(Node):
     def on_command_stale(self, now_ns: int) -> None:
         """The command's deadline passed: zero wrench for the newest odometry sample."""
         self.latest = None
-        self.on_odometry_stale(now_ns)
+        self.on_input_stale(now_ns)
 
-    def on_odometry_stale(self, now_ns: int) -> None:
-        """Latest mode's safe output, stamped with the newest odometry sample (every output
-        carries the stamp of an odometry sample, so the stamps never go backwards even when
-        a sample delayed past the deadline is answered after it)."""
-        self.publish_safe(now_ns if self.answers.last_ns is None else self.answers.last_ns)
+    def on_input_stale(self, now_ns: int) -> None:
+        """A deadline passed (the pair's in ``stamp`` mode; the command's or the odometry's
+        in ``latest`` mode): the safe output, stamped with the newest sample answered. Every
+        output carries the stamp of an odometry sample, so the stamps never go backwards,
+        even when a sample delayed past the deadline's time but still fresh is answered
+        after it (a wrench stamped ``now_ns`` would make that answer go backwards at the
+        allocator: seen on a loaded machine). Before the first answer there is nothing to
+        answer and no output (the allocator's own wrench deadline holds zero thrust)."""
+        del now_ns                                  # the deadline's time: not a sample's
+        if self.answers.last_ns is not None:
+            self.publish_safe(self.answers.last_ns)
 
     def try_compute(self, ns: int) -> None:
         if ns not in self.odom or ns not in self.cmd:

@@ -38,7 +38,8 @@ def warm() -> None:
 
 
 def warm_swarm() -> None:
-    from auv_guidance_mpc.pso import ParticleSwarm, PsoConfig, QuadraticPenaltyFitness
+    from auv_guidance_mpc.penalty_fitness import QuadraticPenaltyFitness
+    from auv_guidance_mpc.pso import ParticleSwarm, PsoConfig
 
     quad = QuadraticPenaltyFitness(np.eye(3), np.ones(3), 0.0, np.ones((1, 3)), [-1.0], [1.0])
     quad_free = QuadraticPenaltyFitness(np.eye(3), np.ones(3))

@@ -5,13 +5,13 @@ from numpy.testing import assert_allclose
 import pytest
 
 from auv_dynamics.kinematics import jacobian
+from auv_guidance_mpc.penalty_fitness import QuadraticPenaltyFitness
 from auv_guidance_mpc.prediction import (
     gain_matrix,
     IncrementalModel,
     LinearConstraints,
     velocity_sequence_matrix,
 )
-from auv_guidance_mpc.pso import QuadraticPenaltyFitness
 
 DV_MAX = np.array([0.15, 0.1, 0.1, 0.05, 0.05])
 V_MAX = np.array([2.0, 2.0, 2.0, 0.5, 0.5])

@@ -231,11 +231,8 @@ def guidance_floors(apso: Any, qp_median: float, instances: list,
     Jacobian, Hessian, rows, result).
     """
     from auv_dynamics.kinematics import jacobian
-    from auv_guidance_mpc.pso import (
-        quadratic_cost_kernel,
-        QuadraticPenaltyFitness,
-        swarm_loop_kernel,
-    )
+    from auv_guidance_mpc.penalty_fitness import quadratic_cost_kernel, QuadraticPenaltyFitness
+    from auv_guidance_mpc.pso import swarm_loop_kernel
     from auv_guidance_mpc.qp import solve_qp
 
     cfg, pso = apso.config, apso.pso_config

@@ -26,8 +26,9 @@ from numpy.typing import ArrayLike, NDArray
 from auv_dynamics.kinematics import jacobian, ssa
 from auv_msgs_py.validation import as_vector
 
+from .penalty_fitness import QuadraticPenaltyFitness
 from .prediction import IncrementalModel, LinearConstraints, QuadraticCost
-from .pso import ParticleSwarm, PsoConfig, PsoResult, QuadraticPenaltyFitness
+from .pso import ParticleSwarm, PsoConfig, PsoResult
 from .qp import QpResult, solve_qp
 from .trajectories import Trajectory
 

@@ -16,8 +16,8 @@ import pytest
 
 from auv_bringup.analysis import compute_metrics, ssa
 from auv_bringup.analysis_cli import main
-from auv_bringup.bag_io import RunData
 from auv_bringup.figures import write_overlay_figures, write_run_figures
+from auv_bringup.run_alignment import RunData
 from auv_bringup.tables import PAPER_MAE, paper_tables
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent / 'fixtures'))

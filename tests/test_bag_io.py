@@ -1,4 +1,5 @@
-"""Tests of auv_bringup.bag_io: decoding, stamps, the stamp join, errors and damaged bags."""
+"""Tests of auv_bringup.bag_io (decoding, stamps, errors, damaged bags) and of
+auv_bringup.run_alignment (the stamp join)."""
 
 import os
 import pathlib
@@ -13,7 +14,8 @@ import pytest
 from rosbags.rosbag2 import StoragePlugin, Writer
 import yaml
 
-from auv_bringup.bag_io import BagError, read_bag, RunData, TruncatedBagWarning
+from auv_bringup.bag_io import BagError, read_bag, TruncatedBagWarning
+from auv_bringup.run_alignment import RunData
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent / 'fixtures'))
 import make_fixture_bag as fx  # noqa: E402
@@ -286,7 +288,8 @@ def test_copy_of_a_bag_keeps_working(tmp_path, full_bag):
 
 def test_analysis_modules_do_not_import_rclpy(repo_root):
     code = ('import sys\n'
-            'import auv_bringup.bag_io, auv_bringup.analysis, auv_bringup.figures\n'
+            'import auv_bringup.bag_io, auv_bringup.run_alignment, auv_bringup.analysis\n'
+            'import auv_bringup.figures\n'
             'import auv_bringup.tables, auv_bringup.analysis_cli\n'
             "bad = sorted(m for m in sys.modules if m.split('.')[0] in "
             "('rclpy', 'std_msgs', 'nav_msgs', 'geometry_msgs', 'sensor_msgs'))\n"

@@ -14,8 +14,8 @@ import pytest
 import yaml
 
 from auv_bringup.analysis import compute_metrics
-from auv_bringup.bag_io import load_run
 from auv_bringup.run import run_one
+from auv_bringup.run_alignment import load_run
 from auv_bringup.scenario import load_controller, load_scenario
 
 pytestmark = pytest.mark.graph

@@ -8,8 +8,8 @@ reversed and converges).
 import numpy as np
 from numpy.testing import assert_allclose
 
-from auv_bringup.bag_io import RunData
 from auv_bringup.figures import display_error, plot_tracking
+from auv_bringup.run_alignment import RunData
 
 
 def _wrap(a):

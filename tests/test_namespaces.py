@@ -214,7 +214,7 @@ def test_two_vehicles_in_one_domain_equal_each_alone(vehicle_runs, namespace):
 @pytest.mark.parametrize('namespace', [ns for ns, _ in VEHICLES])
 def test_two_vehicles_mae_equals_alone_and_differs_between_them(vehicle_runs, namespace):
     from auv_bringup.analysis import compute_metrics
-    from auv_bringup.bag_io import load_run
+    from auv_bringup.run_alignment import load_run
 
     together, alone = vehicle_runs
     mae = {k: compute_metrics(load_run(runs[namespace]), mae_from=0.0)['mae']

@@ -18,7 +18,7 @@ import warnings
 import numpy as np
 from numpy.typing import NDArray
 
-from auv_bringup.bag_io import RunData, WRENCH_DIST
+from auv_bringup.run_alignment import RunData, WRENCH_DIST
 from auv_dynamics.kinematics import ssa
 from auv_msgs_py.contract import THRUSTER_NAMES
 

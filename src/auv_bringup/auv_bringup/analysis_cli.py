@@ -22,8 +22,9 @@ import sys
 import warnings
 
 from auv_bringup.analysis import compute_metrics
-from auv_bringup.bag_io import BagError, RunData, TruncatedBagWarning
+from auv_bringup.bag_io import BagError, TruncatedBagWarning
 from auv_bringup.figures import write_overlay_figures, write_run_figures
+from auv_bringup.run_alignment import RunData
 from auv_bringup.tables import mae_table, paper_tables
 
 __all__ = ['build_parser', 'main']

@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auv_bringup.analysis import DOF, T_MAX, T_MIN, tracking_error, VELOCITY_DOF, WRENCH_DOF
-from auv_bringup.bag_io import RunData
+from auv_bringup.run_alignment import RunData
 from auv_msgs_py.contract import THRUSTER_NAMES
 
 __all__ = ['plot_path_3d', 'plot_tracking', 'plot_thrust', 'plot_velocity',

@@ -85,7 +85,7 @@ def _one(scenario_name: str, controller_name: str, mode: str, out: str,
         return _metrics_only(scenario, controller_name)
     record = run_one(scenario, load_controller(controller_name), mode, pathlib.Path(out),
                      figures=not seed, progress=False, domain_id=domain_id)
-    from auv_bringup.bag_io import load_run
+    from auv_bringup.run_alignment import load_run
 
     theta = load_run(pathlib.Path(out) / 'bag').eta[:, 3]
     record['max_abs_theta'] = float(np.nanmax(np.abs(theta))) if theta.size else None
@@ -227,8 +227,8 @@ def main(argv: list[str] | None = None) -> int:
                'metrics_only': args.metrics_only}
     (out / 'summary.json').write_text(json.dumps(summary, indent=2))
 
-    from auv_bringup.bag_io import load_run
     from auv_bringup.figures import write_overlay_figures
+    from auv_bringup.run_alignment import load_run
     from auv_bringup.tables import paper_tables
 
     tables = paper_tables(runs)

@@ -132,7 +132,7 @@ def run_one(scenario: Scenario, controller: Controller, mode: str, out: pathlib.
     see :func:`auv_bringup.launcher.graph_plan` (graph modes).
     """
     from auv_bringup.analysis import compute_metrics
-    from auv_bringup.bag_io import load_run
+    from auv_bringup.run_alignment import load_run
 
     if mode not in MODES:
         raise ConfigError(f'mode: expected one of {MODES}, got {mode!r}')

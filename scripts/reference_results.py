@@ -171,7 +171,7 @@ def allocation_results() -> dict[str, np.ndarray]:
 
 def swarm_results() -> dict[str, np.ndarray]:
     """Seeded swarm solves: bare ParticleSwarm and every MPC profile."""
-    from auv_bringup.bench import helix_instances
+    from auv_bringup.bench_micro import helix_instances
     from auv_guidance_mpc.mpc import MpcGuidance, profile_config
     from auv_guidance_mpc.penalty_fitness import QuadraticPenaltyFitness
     from auv_guidance_mpc.pso import ParticleSwarm, PsoConfig

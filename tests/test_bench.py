@@ -8,7 +8,9 @@ import subprocess
 from graph_util import DOMAIN_ID, ROOT, ros_env
 import pytest
 
-from auv_bringup.bench import evaluate_targets, lockstep_span, main, TARGETS
+from auv_bringup.bench import main
+from auv_bringup.bench_report import evaluate_targets, TARGETS
+from auv_bringup.bench_runs import lockstep_span
 
 #: Keys of issue 7 and of the benchmark brief (dotted paths into bench.json).
 REQUIRED = [f'guidance_step_ms.{s}.{q}' for s in ('apso', 'pso', 'qp') for q in ('median', 'p99')]

@@ -1,0 +1,263 @@
+"""Micro-benchmarks of the libraries for ``make bench`` (:mod:`auv_bringup.bench`).
+
+The guidance solvers (APSO / PSO / QP step times on the same helix instances, their
+optimality gaps, the swarm's floors: random draw, fitness, loop), the velocity controller
+(NTSMC + RBF against PD) and the plant (RK4 step against one derivative). Also the sizes of a
+benchmark run (:class:`BenchConfig`), the scenario every benchmark uses and the statistics
+each figure is reported as (:func:`stats`), shared with :mod:`auv_bringup.bench_runs`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from typing import Any, TYPE_CHECKING
+
+import numpy as np
+
+from auv_bringup.scenario import load_controller, load_scenario, node_parameters
+
+if TYPE_CHECKING:
+    from auv_velocity_ntsmc.core import VelocityCore
+
+__all__ = ['BenchConfig', 'SCENARIO', 'CONTROLLER', 'stats', 'ratio', 'helix_instances',
+           'helix_sequence', 'bench_guidance', 'guidance_floors', 'bench_inner']
+
+SCENARIO, CONTROLLER = 'case1_wave', 'mpc_apso_ntsmc'
+
+
+@dataclasses.dataclass(frozen=True)
+class BenchConfig:
+    """Sizes of one benchmark run (:meth:`full` or :meth:`quick`)."""
+
+    quick: bool
+    guidance_instances: int
+    inner_steps: int
+    scenario_s: float
+    latency_s: float
+    recorder_rates: tuple[float, ...]   # [msg/s]; inf = as fast as the publisher goes
+    recorder_s: float                   # publishing time per rate [s]
+
+    @classmethod
+    def full(cls) -> BenchConfig:
+        return cls(False, 300, 3000, 100.0, 10.0,
+                   (500.0, 1000.0, 2000.0, 3000.0, 4000.0, 5000.0, 7000.0, 10000.0, 20000.0,
+                    math.inf), 2.0)
+
+    @classmethod
+    def quick_run(cls) -> BenchConfig:
+        return cls(True, 8, 200, 2.5, 2.0, (500.0, 2000.0), 0.3)
+
+
+def stats(samples: Any, scale: float = 1.0) -> dict[str, float]:
+    """Median, p99, max and count of ``samples`` times ``scale``."""
+    arr = np.asarray(samples, dtype=float) * scale
+    return {'median': float(np.median(arr)), 'p99': float(np.percentile(arr, 99)),
+            'max': float(arr.max()), 'n': int(arr.size)}
+
+
+def ratio(data: dict[str, Any], key: str, base: str) -> float:
+    return data[key]['median'] / data[base]['median']
+
+
+def helix_instances(n: int, seed: int = 0) -> list[tuple[float, np.ndarray, np.ndarray]]:
+    """MPC states on the case-1 helix: position error ~1 m, angles ~0.1 rad, wrapped yaw."""
+    from auv_dynamics.kinematics import jacobian_inverse, ssa
+    from auv_guidance_mpc.trajectories import Case1Helix
+
+    ref, rng, out = Case1Helix(), np.random.default_rng(seed), []
+    for _ in range(n):
+        t = float(rng.uniform(0.0, 100.0))
+        eta = ref.eta(t) + np.concatenate([rng.normal(0, 1.0, 3), rng.normal(0, 0.1, 2)])
+        eta[4] = ssa(eta[4])
+        nu = jacobian_inverse(eta) @ ref.eta_dot(t) + rng.normal(0, 0.1, 5) * [1, 1, 1, .3, .3]
+        out.append((t, eta, nu))
+    return out
+
+
+def helix_sequence(n: int, Ts: float,
+                   seed: int = 0) -> list[tuple[float, np.ndarray, np.ndarray]]:
+    """Consecutive MPC states ``Ts`` apart on the case-1 helix, the error an AR(1) sequence
+    (factor 0.9; stationary spread about 0.7 m and 0.07 rad), wrapped yaw."""
+    from auv_dynamics.kinematics import jacobian_inverse, ssa
+    from auv_guidance_mpc.trajectories import Case1Helix
+
+    ref, rng, out = Case1Helix(), np.random.default_rng(seed), []
+    err = np.zeros(5)
+    scale = np.array([0.3, 0.3, 0.3, 0.03, 0.03])
+    for k in range(n):
+        t = 10.0 + k * Ts
+        err = 0.9 * err + rng.normal(0.0, 1.0, 5) * scale
+        eta = ref.eta(t) + err
+        eta[4] = ssa(eta[4])
+        nu = jacobian_inverse(eta) @ ref.eta_dot(t) + rng.normal(0, 0.05, 5) * [1, 1, 1, .3, .3]
+        out.append((t, eta, nu))
+    return out
+
+
+def bench_guidance(cfg: BenchConfig) -> dict[str, Any]:
+    """Step times of APSO / PSO / QP interleaved on the same instances, then their gaps."""
+    from auv_guidance_mpc.mpc import MpcGuidance, profile_config
+    from auv_guidance_mpc.trajectories import Case1Helix
+
+    ref = Case1Helix()
+    solvers = {'apso': 'paper', 'pso': 'pso', 'qp': 'qp'}
+    instances = helix_instances(cfg.guidance_instances)
+
+    def make(profile: str, gap: bool) -> MpcGuidance:
+        mpc_cfg, pso_cfg = profile_config(profile, compute_gap=gap)
+        return MpcGuidance(mpc_cfg, pso_cfg, np.random.default_rng(1))
+
+    timed = {name: make(p, False) for name, p in solvers.items()}
+    for t, eta, nu in helix_instances(5, seed=99):       # warm-up (caches, buffers)
+        for g in timed.values():
+            g.step(t, eta, nu, ref)
+    times: dict[str, list[float]] = {name: [] for name in solvers}
+    clock = time.perf_counter
+    for t, eta, nu in instances:
+        for name, g in timed.items():
+            g.reset()
+            t0 = clock()
+            g.step(t, eta, nu, ref)
+            times[name].append(clock() - t0)
+    out: dict[str, Any] = {'guidance_step_ms': {n: stats(v, 1e3) for n, v in times.items()}}
+    out['apso_ratio_to_qp'] = ratio(out['guidance_step_ms'], 'apso', 'qp')
+    out['pso_ratio_to_qp'] = ratio(out['guidance_step_ms'], 'pso', 'qp')
+    pso_cfg = timed['apso'].pso_config
+    assert pso_cfg is not None                          # a swarm profile has one
+    slab = np.empty((2 * pso_cfg.n_iter + 2, 5 * timed['apso'].config.Nc, pso_cfg.n_particles))
+    draws, rng = [], np.random.default_rng(3)
+    for _ in range(len(instances)):
+        t0 = clock()
+        rng.random(out=slab)
+        draws.append(clock() - t0)
+    out['swarm_draw_ms'] = stats(draws, 1e3)
+    out['apso_ratio_to_draw'] = out['guidance_step_ms']['apso']['median'] / \
+        out['swarm_draw_ms']['median']
+    out.update(guidance_floors(timed['apso'], out['guidance_step_ms']['qp']['median'],
+                               instances, ref))
+    def gap_stats(gaps: list[float]) -> dict[str, float]:
+        arr = np.asarray(gaps)[np.isfinite(gaps)]   # NaN only where DAQP failed (none seen)
+        return {'median': float(np.median(arr)), 'max': float(arr.max()), 'n': int(arr.size)}
+
+    for name, profile in (('apso', 'paper'), ('pso', 'pso'), ('improved', 'improved')):
+        g = make(profile, True)
+        gaps = []
+        for t, eta, nu in instances:
+            g.reset()
+            gaps.append(g.step(t, eta, nu, ref).gap)
+        out[f'{name}_gap'] = gap_stats(gaps)
+    g = make('improved', True)
+    out['improved_gap_sequence'] = gap_stats(
+        [g.step(t, eta, nu, ref).gap
+         for t, eta, nu in helix_sequence(cfg.guidance_instances, g.config.Ts)])
+    return out
+
+
+def guidance_floors(apso: Any, qp_median: float, instances: list,
+                    ref: Any) -> dict[str, Any]:
+    """What the APSO and QP steps cannot go below with their numbers kept (same instances).
+
+    ``swarm_fitness_ms``: the ``n_iter + 1`` swarm fitness evaluations of one paper solve
+    (the BLAS product ``W [X; 1]``, relu, squares, sum: :func:`quadratic_cost_kernel`, the
+    arithmetic the loop must do to give the same bits), called from Python;
+    ``swarm_loop_ms``: the compiled loop of one solve (moves, fitness, bests; the draw not
+    included). ``qp_daqp_ms``: the DAQP call alone on each instance's QP; ``qp_build_ms`` =
+    the median QP step ``qp_median`` [ms] minus that call's median (reference preview,
+    Jacobian, Hessian, rows, result).
+    """
+    from auv_dynamics.kinematics import jacobian
+    from auv_guidance_mpc.penalty_fitness import quadratic_cost_kernel, QuadraticPenaltyFitness
+    from auv_guidance_mpc.pso import swarm_loop_kernel
+    from auv_guidance_mpc.qp import solve_qp
+
+    cfg, pso = apso.config, apso.pso_config
+    clock, rng = time.perf_counter, np.random.default_rng(4)
+    fit_t, loop_t, daqp_t = [], [], []
+    for t, eta, nu in instances:
+        preview = apso._preview(ref, float(t), float(eta[4]))
+        quad = apso.model.quadratic_cost(jacobian(eta), eta, nu, preview, apso._gx, apso._gdv)
+        cons = apso.model.constraints(eta, nu, cfg.dv_max, cfg.v_max, cfg.theta_max)
+        rows = cons.without_redundant_rows()
+        fit = QuadraticPenaltyFitness(quad.Hq, quad.f, quad.const, rows.A, rows.lower,
+                                      rows.upper, cfg.penalty)
+        dim, n = fit.dim, pso.n_particles
+        x_aug = np.vstack([cons.lb[:, None] + rng.random((dim, n)) * (cons.ub - cons.lb)[:, None],
+                           np.ones((1, n))])
+        cost = np.empty(n)
+        t0 = clock()
+        for _ in range(pso.n_iter + 1):
+            quadratic_cost_kernel(fit._W, fit._ones, dim, x_aug, cost)
+        fit_t.append(clock() - t0)
+        rand = rng.random((2 * pso.n_iter + 2, dim, n))
+        vel = (rand[1] - 0.5) * (0.1 * (cons.ub - cons.lb))[:, None]
+        t0 = clock()
+        swarm_loop_kernel(fit._W, fit._ones, fit._shift, x_aug, vel, rand, pso.n_iter,
+                          pso.c1, pso.c2, True, pso.w, pso.w_min, pso.w_max, False,
+                          cons.ub - cons.lb, cons.lb, cons.ub, False, 1, 0.0)
+        loop_t.append(clock() - t0)
+        res = solve_qp(quad.Hq, quad.f, cons.A, cons.lower, cons.upper, cons.lb, cons.ub)
+        daqp_t.append(res.solve_time_s)
+    out = {'swarm_fitness_ms': stats(fit_t, 1e3), 'swarm_loop_ms': stats(loop_t, 1e3),
+           'qp_daqp_ms': stats(daqp_t, 1e3)}
+    out['qp_build_ms'] = {'median': qp_median - out['qp_daqp_ms']['median']}
+    return out
+
+
+def _velocity_core(controller: str) -> VelocityCore:
+    from auv_bringup.inprocess import with_defaults
+    from auv_msgs_py.install_paths import default_config_path
+    from auv_velocity_ntsmc.core import VelocityCore
+    from auv_velocity_ntsmc.node_config import PARAMS, settings_from_params
+
+    params = node_parameters(load_scenario(SCENARIO), load_controller(controller))
+    return VelocityCore(settings_from_params(with_defaults(PARAMS, params['velocity_controller']),
+                                             default_config_path('auv_dynamics', 'vehicle.yaml')))
+
+
+def bench_inner(cfg: BenchConfig) -> dict[str, Any]:
+    """Velocity controller (NTSMC + RBF vs PD) and plant (RK4 step vs one derivative)."""
+    from auv_dynamics.kinematics import jacobian_inverse
+    from auv_dynamics.params import load_vehicle_file
+    from auv_dynamics.plant import Plant
+    from auv_guidance_mpc.trajectories import Case1Helix
+    from auv_msgs_py.install_paths import default_config_path
+
+    n, rng, ref = cfg.inner_steps, np.random.default_rng(2), Case1Helix()
+    times = 0.01 * np.arange(n)
+    etas = ref.eta(times) + rng.normal(0, 0.2, (n, 5)) * [1, 1, 1, .1, .1]
+    cmds = np.array([jacobian_inverse(e) @ d
+                     for e, d in zip(etas, ref.eta_dot(times), strict=True)])
+    nus = cmds + rng.normal(0, 0.05, (n, 5))
+    ntsmc, pd = _velocity_core(CONTROLLER), _velocity_core('pd_pd')
+    t_nt, t_pd, clock = [], [], time.perf_counter
+    for k in range(n):
+        ns = k * 10_000_000
+        t0 = clock()
+        ntsmc.update(ns, etas[k], nus[k], cmds[k])
+        t1 = clock()
+        pd.update(ns, etas[k], nus[k], cmds[k])
+        t_nt.append(t1 - t0)
+        t_pd.append(clock() - t1)
+    truth, _ = load_vehicle_file(default_config_path('auv_dynamics', 'vehicle.yaml'))
+    plant = Plant(truth, dt=0.01, eta0=(0.0, 10.0, 0.0, 0.0, 0.0))
+    taus = rng.normal(0, 1, (n, 5)) * [20, 10, 10, 2, 2]
+    current, wrench, state = np.array([0.1, 0.1, 0.1]), np.zeros(5), np.zeros(10)
+    t_step, t_der = [], []
+    for k in range(n):
+        if k % 500 == 0:
+            plant.reset()
+        state[:5], state[5:] = plant.state.eta, plant.state.nu_r
+        t0 = clock()
+        plant.model.state_derivative(state, taus[k], current)
+        t1 = clock()
+        plant.step(taus[k], current, wrench)
+        t_der.append(t1 - t0)
+        t_step.append(clock() - t1)
+    out: dict[str, Any] = {
+        'velocity_step_us': stats(t_nt, 1e6), 'velocity_pd_step_us': stats(t_pd, 1e6),
+        'plant_step_us': stats(t_step, 1e6), 'plant_derivative_us': stats(t_der, 1e6)}
+    out['velocity_ratio_to_pd'] = ratio(out, 'velocity_step_us', 'velocity_pd_step_us')
+    out['plant_ratio_to_derivative'] = ratio(out, 'plant_step_us', 'plant_derivative_us')
+    return out

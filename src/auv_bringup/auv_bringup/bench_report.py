@@ -1,0 +1,116 @@
+"""The report of ``make bench`` (:mod:`auv_bringup.bench`): the targets of issues 7 and 16
+(:data:`TARGETS`) judged against the numbers of ``bench.json``, and the summary table."""
+
+from __future__ import annotations
+
+from typing import Any
+
+__all__ = ['TARGETS', 'evaluate_targets', 'format_table']
+
+#: Targets of issue 7: (name, JSON path, comparison, bound, unit).
+TARGETS = (
+    ('APSO 100 x 50 step, median', 'guidance_step_ms.apso.median', '<=', 1.0, 'ms'),
+    ('exact QP step, median', 'guidance_step_ms.qp.median', '<=', 0.1, 'ms'),
+    ('in-process real-time factor', 'inprocess_realtime_factor', '>=', 50.0, ''),
+    ('lockstep graph real-time factor', 'graph_realtime_factor', '>=', 10.0, ''),
+    ('odometry-to-setpoint latency p99', 'latency_ms.p99', '<=', 2.0, 'ms'),
+    # issue 16: the in-process run where users wait, per 100 s of scenario
+    ('in-process 100 s run, no bag', 'inprocess_wall_s_per_100s', '<=', 2.0, 's'),
+    ('in-process 100 s run, with bag', 'inprocess_recording_wall_s_per_100s', '<=', 4.0, 's'),
+    ('PSO 100 x 50 step, median', 'guidance_step_ms.pso.median', '<=', 1.0, 'ms'),
+    ('improved profile gap to QP, median (warm-started sequence)',
+     'improved_gap_sequence.median', '<=', 1e-4, ''),
+)
+
+
+def _lookup(results: dict[str, Any], path: str) -> float | None:
+    value: Any = results
+    for part in path.split('.'):
+        if not isinstance(value, dict) or part not in value:
+            return None
+        value = value[part]
+    return float(value) if isinstance(value, (int, float)) else None
+
+
+def evaluate_targets(results: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """``{name: {key, value, target, met, status}}`` for :data:`TARGETS`."""
+    out = {}
+    for name, path, op, bound, unit in TARGETS:
+        value = _lookup(results, path)
+        met = value is not None and (value <= bound if op == '<=' else value >= bound)
+        out[name] = {'key': path, 'value': value, 'target': f'{op} {bound:g} {unit}'.strip(),
+                     'met': met, 'status': 'met' if met else 'not met'}
+    return out
+
+
+def format_table(r: dict[str, Any]) -> str:
+    """The human-readable summary: figure, same-run baseline, ratio, target status."""
+    g = r['guidance_step_ms']
+    status = {t['key']: f"{t['target']}: {t['status']}" for t in r['targets'].values()}
+
+    def ms(d: dict[str, float]) -> str:
+        return f"{d['median']:.3f} / {d['p99']:.3f} ms"
+
+    def us(d: dict[str, float]) -> str:
+        return f"{d['median']:.1f} / {d['p99']:.1f} us"
+    lat, odo = r['latency_ms'], r['odometry_latency_ms']
+    rows = [
+        ('APSO step (median / p99)', ms(g['apso']), 'QP ' + ms(g['qp']),
+         f"{r['apso_ratio_to_qp']:.1f}x", status['guidance_step_ms.apso.median']),
+        ('PSO step (median / p99)', ms(g['pso']), 'QP', f"{r['pso_ratio_to_qp']:.1f}x",
+         status['guidance_step_ms.pso.median']),
+        ('APSO step vs its random draw', ms(g['apso']), 'draw ' + ms(r['swarm_draw_ms']),
+         f"{r['apso_ratio_to_draw']:.1f}x", ''),
+        ('APSO floor: draw + fitness + loop', ms(g['apso']),
+         f"draw {r['swarm_draw_ms']['median']:.3f} + fitness "
+         f"{r['swarm_fitness_ms']['median']:.3f} ms (loop {r['swarm_loop_ms']['median']:.3f})",
+         f"{(r['swarm_draw_ms']['median'] + r['swarm_loop_ms']['median']):.3f} ms", ''),
+        ('QP step (median / p99)', ms(g['qp']),
+         f"DAQP {r['qp_daqp_ms']['median']:.3f} + build {r['qp_build_ms']['median']:.3f} ms",
+         '', status['guidance_step_ms.qp.median']),
+        ('APSO gap to QP (median / max)',
+         f"{r['apso_gap']['median']:.2e} / {r['apso_gap']['max']:.2e}", '', '', ''),
+        ('PSO gap to QP (median / max)',
+         f"{r['pso_gap']['median']:.2e} / {r['pso_gap']['max']:.2e}", '', '', ''),
+        ('improved gap, warm sequence (median / max)',
+         f"{r['improved_gap_sequence']['median']:.2e} / "
+         f"{r['improved_gap_sequence']['max']:.2e}",
+         f"cold (from reset) {r['improved_gap']['median']:.2e}", '',
+         status['improved_gap_sequence.median']),
+        ('velocity NTSMC+RBF step', us(r['velocity_step_us']),
+         'PD ' + us(r['velocity_pd_step_us']), f"{r['velocity_ratio_to_pd']:.1f}x", ''),
+        ('plant RK4 step', us(r['plant_step_us']), 'f(x) ' + us(r['plant_derivative_us']),
+         f"{r['plant_ratio_to_derivative']:.1f}x", ''),
+        ('in-process RTF (no bag)', f"{r['inprocess_realtime_factor']:.1f}",
+         f"with bag {r['inprocess_realtime_factor_recording']:.1f}",
+         f"{r['recording_cost_ratio']:.2f}x wall", status['inprocess_realtime_factor']),
+        ('in-process wall per 100 s (no bag)', f"{r['inprocess_wall_s_per_100s']:.2f} s",
+         f"with bag {r['inprocess_recording_wall_s_per_100s']:.2f} s",
+         f"{r['recording_cost_ratio']:.2f}x wall",
+         status['inprocess_wall_s_per_100s'] + '; bag '
+         + status['inprocess_recording_wall_s_per_100s']),
+        ('lockstep graph RTF', f"{r['graph_realtime_factor']:.1f}",
+         f"in-process with bag {r['inprocess_realtime_factor_recording']:.1f}",
+         f"{r['graph_to_inprocess_ratio']:.1f}x wall", status['graph_realtime_factor']),
+        ('odom->setpoint latency p50 / p99', f"{lat['p50']:.2f} / {lat['p99']:.2f} ms",
+         f"odometry {odo['p50']:.2f} / {odo['p99']:.2f} ms",
+         f"{r['latency_ratio_to_odometry']:.1f}x", status['latency_ms.p99']),
+        ('recorder zero-loss rate', f"{r['recorder_msgs_per_s']:.0f} msg/s",
+         f"BagWriter {r['bag_writer_msgs_per_s']:.0f} msg/s",
+         f"{r['recorder_ratio_to_bag_writer']:.2f}x", ''),
+    ]
+    head = ('figure', 'value', 'baseline (same run)', 'ratio', 'target (issues 7, 16)')
+    widths = [max(len(str(row[i])) for row in rows + [head]) for i in range(5)]
+    lines = ['  '.join(str(c).ljust(w) for c, w in zip(row, widths, strict=True)).rstrip()
+             for row in [head, tuple('-' * w for w in widths)] + rows]
+    if r.get('sweep'):
+        from auv_bringup.sweep_bench import format_sweep
+
+        lines.append(format_sweep(r['sweep']))
+    m = r['machine']
+    if not r.get('realtime_graph_ok', True):
+        lines.append(f"note: the real-time graph ended early: {r['realtime_graph_note']}")
+    lines.append(f"machine: {m['cores']} cores, {m['cpu_model']}, load average "
+                 f"{m['load_average_start'][0]:.2f} -> {m['load_average_end'][0]:.2f}; "
+                 f"commit {r['git_commit']}" + ('; QUICK run' if r['quick'] else ''))
+    return '\n'.join(lines)

@@ -1,0 +1,254 @@
+"""Whole-run benchmarks for ``make bench`` (:mod:`auv_bringup.bench`).
+
+The in-process runner without and with its bag, the lockstep node graph with the recorder
+(timed from the plant's log), the real-time graph's odometry-to-setpoint latency seen from
+a node of this process (:class:`BenchNode`), and the recorder node's zero-loss rate against
+the in-process ``BagWriter``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import pathlib
+import re
+import subprocess
+import threading
+import time
+from typing import Any
+
+import numpy as np
+import yaml
+
+from auv_bringup.bench_micro import BenchConfig, CONTROLLER, SCENARIO
+from auv_bringup.scenario import load_controller, load_scenario, node_parameters
+
+__all__ = ['scenario_params', 'bench_inprocess', 'lockstep_span', 'bench_graph', 'BenchNode',
+           'bench_latency', 'bench_recorder']
+
+SETPOINT, ODOMETRY = '/auv/thrusters/setpoint', '/auv/odometry'
+
+
+def scenario_params(cfg: BenchConfig, duration: float, mode: str) -> dict[str, dict]:
+    scenario = dataclasses.replace(load_scenario(SCENARIO), duration=duration)
+    return node_parameters(scenario, load_controller(CONTROLLER), mode)
+
+
+def bench_inprocess(cfg: BenchConfig, out: pathlib.Path) -> dict[str, Any]:
+    """In-process runner without and with the bag (the runner times its own loop)."""
+    from auv_bringup.inprocess import run_inprocess
+
+    params = scenario_params(cfg, cfg.scenario_s, 'lockstep')
+    plain = run_inprocess(params, None)
+    recorded = run_inprocess(params, out / 'inprocess_bag')
+    return {'scenario': f'{SCENARIO} / {CONTROLLER}', 'scenario_s': cfg.scenario_s,
+            'inprocess_wall_s': plain.wall_s,
+            'inprocess_realtime_factor': cfg.scenario_s / plain.wall_s,
+            'inprocess_recording_wall_s': recorded.wall_s,
+            'inprocess_realtime_factor_recording': cfg.scenario_s / recorded.wall_s,
+            'inprocess_wall_s_per_100s': plain.wall_s * 100.0 / cfg.scenario_s,
+            'inprocess_recording_wall_s_per_100s': recorded.wall_s * 100.0 / cfg.scenario_s,
+            'recording_cost_ratio': recorded.wall_s / plain.wall_s}
+
+
+_MARK = re.compile(r'^\[\w+\] \[(\d+\.\d+)\] \[plant\]: (lockstep started|run finished)', re.M)
+
+
+def lockstep_span(log: pathlib.Path) -> float | None:
+    """Wall seconds between the plant's 'lockstep started' and 'run finished' log lines."""
+    marks = {m.group(2): float(m.group(1))
+             for m in _MARK.finditer(log.read_text(errors='replace'))}
+    start, end = marks.get('lockstep started'), marks.get('run finished')
+    return end - start if start is not None and end is not None and end > start else None
+
+
+def bench_graph(cfg: BenchConfig, out: pathlib.Path, domain_id: int,
+                inprocess_wall: float) -> dict[str, Any]:
+    """The same scenario through the lockstep graph, recorded as ``make run`` does.
+
+    Without the recorder's readiness gate the plant starts on its odometry subscribers alone
+    and a first answer lost to discovery stalls the lockstep at t = 0 (seen under load), so
+    the graph records and the baseline is the in-process run with its bag.
+    """
+    from auv_bringup.launcher import launch_graph
+
+    params = scenario_params(cfg, cfg.scenario_s, 'lockstep')
+    res = launch_graph(params, out / 'graph', bag=out / 'graph' / 'bag', mode='lockstep',
+                       domain_id=domain_id, timeout=60.0 + 5.0 * cfg.scenario_s)
+    if not res.ok:
+        raise RuntimeError(f'lockstep graph failed: {res.message}; logs in {out / "graph"}')
+    span = lockstep_span(pathlib.Path(res.logs['plant']))
+    wall, source = (span, 'plant log: lockstep started -> run finished') if span else (
+        res.wall_s, 'total wall of launch_graph (start-up included)')
+    return {'graph_wall_s': wall, 'graph_total_wall_s': res.wall_s, 'graph_timing': source,
+            'graph_realtime_factor': cfg.scenario_s / wall,
+            'graph_to_inprocess_ratio': wall / inprocess_wall}
+
+
+class BenchNode:
+    """An rclpy context + node of this process on the benchmark's domain, spun in a thread."""
+
+    def __init__(self, domain_id: int) -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.rclpy, self.context = rclpy, rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = rclpy.create_node('bench', context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        while not self._stop.is_set():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(5.0)
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.rclpy.try_shutdown(context=self.context)
+
+
+def bench_latency(cfg: BenchConfig, out: pathlib.Path, bench: BenchNode,
+                  domain_id: int) -> dict[str, Any]:
+    """Real-time graph: stamp -> arrival here of the setpoints (and of the odometry)."""
+    from nav_msgs.msg import Odometry
+    from sensor_msgs.msg import JointState
+
+    from auv_bringup.launcher import launch_graph
+    from auv_msgs_py.qos import qos_for
+
+    arrivals: dict[str, list[tuple[int, int]]] = {SETPOINT: [], ODOMETRY: []}
+
+    def recorder(name: str):
+        def on_message(msg) -> None:
+            now = time.time_ns()        # ROS time of the real-time graph = system clock
+            arrivals[name].append((msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec,
+                                   now))
+        return on_message
+    subs = [bench.node.create_subscription(JointState, SETPOINT, recorder(SETPOINT),
+                                           qos_for(SETPOINT)),
+            bench.node.create_subscription(Odometry, ODOMETRY, recorder(ODOMETRY),
+                                           qos_for(ODOMETRY))]
+    startup = 3.0 if cfg.quick else 5.0     # the plant runs from its start, the chain later
+    try:
+        res = launch_graph(scenario_params(cfg, cfg.latency_s + startup, 'realtime'),
+                           out / 'realtime', mode='realtime', domain_id=domain_id,
+                           timeout=60.0 + cfg.latency_s)
+    finally:
+        time.sleep(0.2)
+        for sub in subs:
+            bench.node.destroy_subscription(sub)
+    fatal = [ln for ln in pathlib.Path(res.logs['plant']).read_text(errors='replace')
+             .splitlines() if '[FATAL]' in ln]
+    note = 'ok' if res.ok else f'{res.message}; ' + (fatal[0] if fatal else 'see the logs')
+    odom = np.array(arrivals[ODOMETRY], dtype=np.int64).reshape(-1, 2)
+    setp = np.array(arrivals[SETPOINT], dtype=np.int64).reshape(-1, 2)
+    # only setpoints answering an odometry (safe outputs carry the time they were sent)
+    setp = setp[np.isin(setp[:, 0], odom[:, 0])]
+    if setp.shape[0] < 10:
+        raise RuntimeError(f'{SETPOINT}: only {setp.shape[0]} answers to odometry arrived '
+                           f'(real-time graph: {note}); logs in {out / "realtime"}')
+    first = setp[0, 0] + 500_000_000          # skip the first 0.5 s of the chain
+    # a run that ends early (e.g. the plant stops on its pitch guard) still measured latency
+    result: dict[str, Any] = {'latency_window_s': (odom[-1, 0] - first) * 1e-9,
+                              'realtime_graph_ok': res.ok, 'realtime_graph_note': note}
+    for key, pairs in (('latency_ms', setp), ('odometry_latency_ms', odom)):
+        lat = np.diff(pairs[pairs[:, 0] >= first], axis=1)[:, 0] * 1e-6
+        result[key] = {'p50': float(np.percentile(lat, 50)),
+                       'p99': float(np.percentile(lat, 99)), 'max': float(lat.max()),
+                       'n': int(lat.size)}
+    result['latency_ratio_to_odometry'] = (result['latency_ms']['p50']
+                                           / result['odometry_latency_ms']['p50'])
+    return result
+
+
+def _recorder_process(bag: pathlib.Path, run_dir: pathlib.Path, domain_id: int):
+    from auv_bringup.launcher import executable_path, NodeProcess, write_param_files
+
+    files = write_param_files({'recorder': {
+        'output': str(bag), 'topics': [SETPOINT], 'wait_for': [SETPOINT], 'settle_time': 0.3,
+        'chunk_size': 65536}}, run_dir)
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), PYTHONUNBUFFERED='1')
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    log = run_dir / f'{bag.name}.log'
+    with open(log, 'w') as out:
+        proc = subprocess.Popen([str(executable_path('auv_bringup', 'recorder')), '--ros-args',
+                                 '--params-file', str(files['recorder'])], env=env,
+                                stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
+    return NodeProcess('recorder', proc, log)
+
+
+def bench_recorder(cfg: BenchConfig, out: pathlib.Path, bench: BenchNode,
+                   domain_id: int) -> dict[str, Any]:
+    """Zero-loss rate of the recorder node; baseline the in-process BagWriter."""
+    from rclpy.duration import Duration
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Bool
+
+    from auv_bringup.bag_writer import BagWriter
+    from auv_msgs_py import conversions as cv
+    from auv_msgs_py.qos import qos_for
+
+    msg = cv.thrust_to_msg(123_456_789, [10.0, -5.0, 2.5, 0.0, 7.5])
+    data = serialize_message(msg)
+    n_base = 20000 if not cfg.quick else 2000
+    with BagWriter(out / 'recorder' / 'writer_baseline') as writer:
+        writer.add_topic(SETPOINT, 'sensor_msgs/msg/JointState')
+        t0 = time.perf_counter()
+        for i in range(n_base):
+            writer.write(SETPOINT, i, data)
+        wall = time.perf_counter() - t0
+    result: dict[str, Any] = {'bag_writer_msgs_per_s': n_base / wall, 'recorder_ladder': []}
+    pub = bench.node.create_publisher(JointState, SETPOINT, qos_for(SETPOINT))
+    ready = threading.Event()
+    sub = bench.node.create_subscription(Bool, '/auv/recorder/ready',
+                                         lambda m: m.data and ready.set(),
+                                         qos_for('/auv/recorder/ready'))
+    best = 0.0
+    try:
+        for rate in cfg.recorder_rates:
+            n = max(200, int(min(rate, 20000.0) * cfg.recorder_s))
+            bag = out / 'recorder' / f'rate_{"max" if math.isinf(rate) else int(rate)}'
+            ready.clear()
+            node = _recorder_process(bag, out / 'recorder', domain_id)
+            try:
+                deadline = time.monotonic() + 30.0
+                while not (ready.is_set() and pub.get_subscription_count() > 0):
+                    if time.monotonic() > deadline or node.proc.poll() is not None:
+                        raise RuntimeError(f'recorder for {bag.name} did not get ready; '
+                                           f'log {node.log}')
+                    time.sleep(0.02)
+                period = 0.0 if math.isinf(rate) else 1.0 / rate
+                t0 = time.perf_counter()
+                for i in range(n):
+                    due = t0 + i * period
+                    while time.perf_counter() < due:
+                        pass
+                    pub.publish(msg)
+                sent_s = time.perf_counter() - t0
+                pub.wait_for_all_acked(Duration(seconds=5.0))
+                time.sleep(0.3)
+            finally:
+                node.stop(timeout=15.0)         # SIGINT: the recorder closes its bag
+            meta = yaml.safe_load((bag / 'metadata.yaml').read_text())
+            written = int(meta['rosbag2_bagfile_information']['message_count'])
+            achieved = n / sent_s
+            result['recorder_ladder'].append({'target_msgs_per_s': None if math.isinf(rate)
+                                              else rate, 'achieved_msgs_per_s': achieved,
+                                              'sent': n, 'written': written})
+            if written != n:
+                break
+            best = max(best, achieved)
+    finally:
+        bench.node.destroy_subscription(sub)
+        bench.node.destroy_publisher(pub)
+    result['recorder_msgs_per_s'] = best
+    result['recorder_ratio_to_bag_writer'] = best / result['bag_writer_msgs_per_s']
+    return result

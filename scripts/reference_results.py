@@ -7,7 +7,7 @@ API (the same calls the nodes and tests make):
 * plant: RK4 trajectories of :class:`~auv_dynamics.plant.Plant` under a given thrust, with
   current and disturbance wrench, for ``substeps`` 1 and 2, and :meth:`Plant.advance`;
 * velocity control: NTSMC + RBF (spec law; improved law with linear zone, error signal and
-  projection), linear SMC and PD through :class:`~auv_velocity_ntsmc.core.VelocityCore`,
+  projection), linear SMC and PD through :class:`~auv_velocity_ntsmc.loop.VelocityLoop`,
   on a fixed input sequence;
 * allocation: the three saturation modes and a failed thruster on fixed wrenches;
 * swarm: :class:`~auv_guidance_mpc.pso.ParticleSwarm` (each variant, a quadratic-penalty
@@ -131,18 +131,18 @@ def _core_results(eta, nu, v_d) -> dict[str, np.ndarray]:
     from auv_bringup.inprocess import with_defaults
     from auv_bringup.scenario import load_controller, load_scenario, node_parameters
     from auv_msgs_py.install_paths import default_config_path
-    from auv_velocity_ntsmc.core import VelocityCore
+    from auv_velocity_ntsmc.loop import VelocityLoop
     from auv_velocity_ntsmc.node_config import PARAMS, settings_from_params
 
     out = {}
     for controller in ('mpc_apso_ntsmc', 'mpc_pso_smc', 'pd_pd', 'mpc_apso_ntsmc_improved'):
         params = node_parameters(load_scenario('case1_wave'), load_controller(controller))
-        core = VelocityCore(settings_from_params(
+        loop = VelocityLoop(settings_from_params(
             with_defaults(PARAMS, params['velocity_controller']),
             default_config_path('auv_dynamics', 'vehicle.yaml')))
         rows = []
         for i in range(len(eta)):
-            tau, _ = core.update(i * 10_000_000, eta[i], nu[i], v_d[i])
+            tau, _ = loop.update(i * 10_000_000, eta[i], nu[i], v_d[i])
             rows.append(np.asarray(tau, dtype=float))
         out[f'velocity/core_{controller}'] = np.array(rows)
     return out

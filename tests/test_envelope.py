@@ -12,8 +12,8 @@ import numpy as np
 from numpy.testing import assert_allclose
 import pytest
 
-from auv_guidance_mpc.core import GuidanceCore, GuidanceSettings
 from auv_guidance_mpc.envelope import PitchEnvelope
+from auv_guidance_mpc.loop import GuidanceLoop, GuidanceSettings
 
 TH = math.radians(30.0)
 
@@ -96,8 +96,8 @@ def test_heading_barrier_bounds_the_yaw_rate_by_the_heading_margin():
 
 def test_guidance_core_feeds_the_heading_error_to_the_barrier():
     eta = np.array([0.0, 0.0, 0.0, 0.0, 2.0])            # 2 rad off the case 2 heading
-    core = _core(pitch_max=TH, heading_max=0.5)
-    out = core.update(0, eta, np.zeros(5))
+    loop = _loop(pitch_max=TH, heading_max=0.5)
+    out = loop.update(0, eta, np.zeros(5))
     e = float((eta[4] - out.eta_ref[4] + math.pi) % (2 * math.pi) - math.pi)
     upper = out.eta_dot_ref[4] + 1.0 * (0.5 - e)         # theta = 0: r_ref = psi_dot_ref
     assert upper < -0.5                                  # beyond the box: the box wins
@@ -125,25 +125,25 @@ def test_bad_input_is_refused_by_name():
         GuidanceSettings(pitch_max=2.0)
 
 
-def _core(**kw):
-    return GuidanceCore(GuidanceSettings(profile='qp', trajectory={'kind': 'case2'}, **kw))
+def _loop(**kw):
+    return GuidanceLoop(GuidanceSettings(profile='qp', trajectory={'kind': 'case2'}, **kw))
 
 
 def test_guidance_core_applies_the_envelope_on_the_measured_pitch():
     eta = np.array([0.0, 10.0, 0.0, 0.45, 0.0])
-    free = _core().update(0, eta, np.zeros(5)).v_cmd
-    env = _core(pitch_max=TH).update(0, eta, np.zeros(5)).v_cmd
+    free = _loop().update(0, eta, np.zeros(5)).v_cmd
+    env = _loop(pitch_max=TH).update(0, eta, np.zeros(5)).v_cmd
     assert env[3] <= 1.0 * (TH - 0.45) + 1e-12
     assert abs(env[0]) * max(abs(env[1]), abs(env[2])) <= 0.5 + 1e-12
     # off (the paper-faithful setting): the MPC's command exactly
-    assert np.array_equal(free, _core(pitch_max=0.0).update(0, eta, np.zeros(5)).v_cmd)
+    assert np.array_equal(free, _loop(pitch_max=0.0).update(0, eta, np.zeros(5)).v_cmd)
 
 
 def test_feedforward_adds_the_reference_rate_change_since_the_solve():
-    core = _core(feedforward=True)
+    loop = _loop(feedforward=True)
     eta, nu = np.array([1.0, 9.0, 0.2, 0.05, 0.3]), np.zeros(5)
-    out0 = core.update(0, eta, nu)
-    out = core.update(int(0.5e9), eta, nu)                # between solves (Ts = 1 s)
+    out0 = loop.update(0, eta, nu)
+    out = loop.update(int(0.5e9), eta, nu)                # between solves (Ts = 1 s)
     c, s, ct, st = math.cos(0.3), math.sin(0.3), math.cos(0.05), math.sin(0.05)
     r = np.array([[c * ct, -s, c * st], [s * ct, c, s * st], [-st, 0.0, ct]])
     d = out.eta_dot_ref - out0.eta_dot_ref

@@ -6,7 +6,7 @@ from numpy.testing import assert_allclose
 import pytest
 
 from auv_dynamics.kinematics import jacobian
-from auv_guidance_mpc.core import GuidanceCore, GuidanceSettings
+from auv_guidance_mpc.loop import GuidanceLoop, GuidanceSettings
 from auv_guidance_mpc.runtime_reference import HoldPose, joined_path
 
 NS = 1_000_000_000
@@ -49,70 +49,70 @@ def test_malformed_paths_are_refused_by_name(times, poses, text):
         joined_path(10.0, np.zeros(5), np.zeros(5), times, poses)
 
 
-def _core(method='pd'):
-    return GuidanceCore(GuidanceSettings(method=method, profile='qp',
+def _loop(method='pd'):
+    return GuidanceLoop(GuidanceSettings(method=method, profile='qp',
                                          trajectory={'kind': 'case1'}))
 
 
 def test_modes_hold_keeps_the_pose_of_entry_and_track_resumes():
-    core = _core()
+    loop = _loop()
     p1 = np.array([1.0, 2.0, 3.0, 0.0, 0.5])
-    core.update(0, p1, np.zeros(5))
-    core.set_mode('hold')
-    out = core.update(NS // 100, p1 + [1.0, 0, 0, 0, 0], np.zeros(5))   # pushed 1 m north
+    loop.update(0, p1, np.zeros(5))
+    loop.set_mode('hold')
+    out = loop.update(NS // 100, p1 + [1.0, 0, 0, 0, 0], np.zeros(5))   # pushed 1 m north
     assert_allclose(out.eta_ref, p1)
     assert_allclose(out.eta_dot_ref, 0.0)
     # PD outer loop: v = J^-1 (K_P e + ...): heading 0.5 rad, so north error -1 m -> back
     assert (jacobian(p1 + [1.0, 0, 0, 0, 0]) @ out.v_cmd)[0] < 0.0
-    core.set_mode('track')
-    out = core.update(2 * NS, p1, np.zeros(5))
-    assert_allclose(out.eta_ref, core.reference.eta(2.0))
+    loop.set_mode('track')
+    out = loop.update(2 * NS, p1, np.zeros(5))
+    assert_allclose(out.eta_ref, loop.reference.eta(2.0))
     with pytest.raises(ValueError, match="mode: expected one of \\('track', 'hold', 'off'\\)"):
-        core.set_mode('dance')
+        loop.set_mode('dance')
 
 
 def test_hold_before_any_sample_holds_the_first_one():
-    core = _core()
-    core.set_mode('hold')
+    loop = _loop()
+    loop.set_mode('hold')
     p = np.array([4.0, 5.0, 6.0, 0.0, 0.0])
-    assert_allclose(core.update(0, p, np.zeros(5)).eta_ref, p)
+    assert_allclose(loop.update(0, p, np.zeros(5)).eta_ref, p)
 
 
 def test_entering_track_or_a_new_path_solves_at_the_next_sample():
-    core = _core('mpc')
-    core.update(0, np.zeros(5), np.zeros(5))
-    assert core.update(NS // 100, np.zeros(5), np.zeros(5)).status['solved'] == 0.0
-    core.set_path([5 * NS], [[1.0, 0.0, 0.0, 0.0, 0.0]])
-    assert core.update(2 * NS // 100, np.zeros(5), np.zeros(5)).status['solved'] == 1.0
-    core.set_mode('off')
-    core.observe(3 * NS // 100, np.zeros(5), np.zeros(5))
-    core.set_mode('track')
-    assert core.update(4 * NS // 100, np.zeros(5), np.zeros(5)).status['solved'] == 1.0
+    loop = _loop('mpc')
+    loop.update(0, np.zeros(5), np.zeros(5))
+    assert loop.update(NS // 100, np.zeros(5), np.zeros(5)).status['solved'] == 0.0
+    loop.set_path([5 * NS], [[1.0, 0.0, 0.0, 0.0, 0.0]])
+    assert loop.update(2 * NS // 100, np.zeros(5), np.zeros(5)).status['solved'] == 1.0
+    loop.set_mode('off')
+    loop.observe(3 * NS // 100, np.zeros(5), np.zeros(5))
+    loop.set_mode('track')
+    assert loop.update(4 * NS // 100, np.zeros(5), np.zeros(5)).status['solved'] == 1.0
 
 
 def test_path_stamps_relative_and_absolute():
-    core = _core()
-    core.update(100 * NS, np.zeros(5), np.zeros(5))          # t0 = 100 s of ROS time
-    core.update(102 * NS, np.zeros(5), np.zeros(5))          # reference time 2 s
-    rel = core.set_path([3 * NS], [[1.0, 1.0, 1.0, 0.0, 0.0]])
+    loop = _loop()
+    loop.update(100 * NS, np.zeros(5), np.zeros(5))          # t0 = 100 s of ROS time
+    loop.update(102 * NS, np.zeros(5), np.zeros(5))          # reference time 2 s
+    rel = loop.set_path([3 * NS], [[1.0, 1.0, 1.0, 0.0, 0.0]])
     assert rel.times.tolist() == [2.0, 5.0]
-    ab = core.set_path([110 * NS], [[1.0, 1.0, 1.0, 0.0, 0.0]], absolute=True)
+    ab = loop.set_path([110 * NS], [[1.0, 1.0, 1.0, 0.0, 0.0]], absolute=True)
     assert ab.times.tolist() == [2.0, 10.0]
     with pytest.raises(ValueError, match='not after the current time'):
-        core.set_path([101 * NS], [[1.0, 1.0, 1.0, 0.0, 0.0]], absolute=True)
-    assert core.active_reference is ab                      # the refused one changed nothing
+        loop.set_path([101 * NS], [[1.0, 1.0, 1.0, 0.0, 0.0]], absolute=True)
+    assert loop.active_reference is ab                      # the refused one changed nothing
 
 
 def test_path_needs_a_sample_first():
     with pytest.raises(ValueError, match='no odometry yet'):
-        _core().set_path([NS], [[0.0] * 5])
+        _loop().set_path([NS], [[0.0] * 5])
 
 
 def test_a_path_given_mid_run_is_tracked_in_closed_loop():
     """Kinematic closed loop (the vehicle does what it is told): the MPC guidance, switched
     to a new path at t = 10 s, brings the vehicle to the path's poses; the reference is
     continuous at the switch."""
-    core = _core('mpc')
+    loop = _loop('mpc')
     dt = 0.01
     eta = np.array([0.0, 10.0, 0.0, 0.0, 0.0])
     nu = np.zeros(5)
@@ -121,9 +121,9 @@ def test_a_path_given_mid_run_is_tracked_in_closed_loop():
     for n in range(4001):
         ns = n * NS // 100
         if n == 1000:
-            before = core.update(ns, eta, nu).eta_ref
-            core.set_path([10 * NS, 20 * NS], target)       # relative: at 20 s and 30 s
-        out = core.update(ns, eta, nu)
+            before = loop.update(ns, eta, nu).eta_ref
+            loop.set_path([10 * NS, 20 * NS], target)       # relative: at 20 s and 30 s
+        out = loop.update(ns, eta, nu)
         if n == 1000:
             assert_allclose(out.eta_ref[:4], eta[:4], atol=1e-9)   # from the current state
             assert np.linalg.norm(out.eta_ref[:3] - before[:3]) < 15.0

@@ -8,7 +8,7 @@ import numpy as np
 from numpy.testing import assert_allclose
 import pytest
 
-from auv_guidance_mpc.core import GuidanceCore
+from auv_guidance_mpc.loop import GuidanceLoop
 from auv_guidance_mpc.node_config import PARAMS as GUIDANCE_PARAMS
 from auv_guidance_mpc.node_config import settings_from_params
 
@@ -59,7 +59,7 @@ def test_guidance_node_matches_the_core_and_goes_safe_on_bad_odometry(tmp_path):
               'odom_qos': 'reliable'}               # one sample: it must not be lost
     proc = start_node('auv_guidance_mpc', 'guidance', 'guidance', params, tmp_path)
     cfg = {**{s.name: s.default for s in GUIDANCE_PARAMS}, **params}
-    core = GuidanceCore(settings_from_params(cfg))
+    loop = GuidanceLoop(settings_from_params(cfg))
     eta, nu = np.array([0.0, 10.0, 0.0, 0.0, 0.0]), np.zeros(5)
     try:
         with ros_context() as ctx:
@@ -70,7 +70,7 @@ def test_guidance_node_matches_the_core_and_goes_safe_on_bad_odometry(tmp_path):
             assert d.wait(lambda: len(d.got['/auv/cmd_vel']) == 1)
             ns, v_cmd = d.cv.twist_from_msg(d.got['/auv/cmd_vel'][0])
             assert ns == t0
-            assert_allclose(v_cmd, core.update(t0, eta, nu).v_cmd, atol=1e-12)
+            assert_allclose(v_cmd, loop.update(t0, eta, nu).v_cmd, atol=1e-12)
             bad = d.cv.odometry_to_msg(t0 + 10_000_000, eta, nu)
             bad.pose.pose.position.x = float('nan')
             for _ in range(40):                       # 0.4 s of NaN odometry only

@@ -3,21 +3,21 @@
 import numpy as np
 from numpy.testing import assert_allclose
 
-from auv_velocity_ntsmc.core import VelocityCore, VelocitySettings
+from auv_velocity_ntsmc.loop import VelocityLoop, VelocitySettings
 
 NS = 1_000_000_000
 CMD = np.array([0.1, 0.0, 0.0, 0.0, 0.0])       # small: the output box is not reached
 
 
 def _run(resume):
-    core = VelocityCore(VelocitySettings())
+    loop = VelocityLoop(VelocitySettings())
     eta, nu = np.zeros(5), np.zeros(5)
-    core.update(0, eta, nu, CMD)
-    core.update(NS // 100, eta, nu, CMD)
+    loop.update(0, eta, nu, CMD)
+    loop.update(NS // 100, eta, nu, CMD)
     if resume:
-        core.resume(nu)
-    core.update(10 * NS, eta, nu, CMD)                # 10 s later (a teleop pause)
-    return core
+        loop.resume(nu)
+    loop.update(10 * NS, eta, nu, CMD)                # 10 s later (a teleop pause)
+    return loop
 
 
 def test_resume_steps_over_the_configured_dt_not_the_gap():
@@ -25,7 +25,7 @@ def test_resume_steps_over_the_configured_dt_not_the_gap():
     # without resume the error integral takes one Euler step over the whole 10 s gap
     assert gap.controller.eps[0] < -0.05
     resumed = _run(True)
-    fresh = VelocityCore(VelocitySettings())
+    fresh = VelocityLoop(VelocitySettings())
     # with it the step after the gap is a first step: the integral of e over dt = 0.01 s
     # with the prefilter starting at the measured velocity: a fresh loop's first step
     fresh.update(0, np.zeros(5), np.zeros(5), CMD)
@@ -34,7 +34,7 @@ def test_resume_steps_over_the_configured_dt_not_the_gap():
 
 
 def test_resume_keeps_the_learned_weights():
-    core = _run(False)
-    w = core.controller.rbf.weights.copy()
-    core.resume(np.zeros(5))
-    assert_allclose(core.controller.rbf.weights, w)
+    loop = _run(False)
+    w = loop.controller.rbf.weights.copy()
+    loop.resume(np.zeros(5))
+    assert_allclose(loop.controller.rbf.weights, w)

@@ -13,7 +13,7 @@ Measured (keys of ``OUT/bench.json``; times are wall clock, ``time.perf_counter`
   warm start is off: the velocity clamp alone); ``improved_gap_sequence``: the same profile
   over consecutive samples ``Ts`` apart along the helix (a slowly varying error), warm-started
   from its previous solution as in a run.
-* ``velocity_step_us``: ``VelocityCore.update`` with NTSMC + RBF; baseline the velocity PD.
+* ``velocity_step_us``: ``VelocityLoop.update`` with NTSMC + RBF; baseline the velocity PD.
 * ``plant_step_us``: ``Plant.step`` (RK4); baseline one model derivative evaluation.
 * ``inprocess_realtime_factor``: case1_wave / mpc_apso_ntsmc in process, no bag (``_recording``);
   ``inprocess_wall_s_per_100s`` (and ``_recording``): its wall time per 100 s of scenario.

@@ -19,7 +19,7 @@ import numpy as np
 from auv_bringup.scenario import load_controller, load_scenario, node_parameters
 
 if TYPE_CHECKING:
-    from auv_velocity_ntsmc.core import VelocityCore
+    from auv_velocity_ntsmc.loop import VelocityLoop
 
 __all__ = ['BenchConfig', 'SCENARIO', 'CONTROLLER', 'stats', 'ratio', 'helix_instances',
            'helix_sequence', 'bench_guidance', 'guidance_floors', 'bench_inner']
@@ -205,14 +205,14 @@ def guidance_floors(apso: Any, qp_median: float, instances: list,
     return out
 
 
-def _velocity_core(controller: str) -> VelocityCore:
+def _velocity_loop(controller: str) -> VelocityLoop:
     from auv_bringup.inprocess import with_defaults
     from auv_msgs_py.install_paths import default_config_path
-    from auv_velocity_ntsmc.core import VelocityCore
+    from auv_velocity_ntsmc.loop import VelocityLoop
     from auv_velocity_ntsmc.node_config import PARAMS, settings_from_params
 
     params = node_parameters(load_scenario(SCENARIO), load_controller(controller))
-    return VelocityCore(settings_from_params(with_defaults(PARAMS, params['velocity_controller']),
+    return VelocityLoop(settings_from_params(with_defaults(PARAMS, params['velocity_controller']),
                                              default_config_path('auv_dynamics', 'vehicle.yaml')))
 
 
@@ -230,7 +230,7 @@ def bench_inner(cfg: BenchConfig) -> dict[str, Any]:
     cmds = np.array([jacobian_inverse(e) @ d
                      for e, d in zip(etas, ref.eta_dot(times), strict=True)])
     nus = cmds + rng.normal(0, 0.05, (n, 5))
-    ntsmc, pd = _velocity_core(CONTROLLER), _velocity_core('pd_pd')
+    ntsmc, pd = _velocity_loop(CONTROLLER), _velocity_loop('pd_pd')
     t_nt, t_pd, clock = [], [], time.perf_counter
     for k in range(n):
         ns = k * 10_000_000

@@ -8,8 +8,8 @@ bus), so a scenario gives the same numbers in both modes (tested to 1e-9):
    back as a node reads it (:func:`auv_msgs_py.conversions.odometry_roundtrip`: the same
    formulas as the message conversion, without building the message object);
 2. the disturbance model is sampled at ``t_n``;
-3. :class:`~auv_guidance_mpc.core.GuidanceCore` answers the odometry;
-4. :class:`~auv_velocity_ntsmc.core.VelocityCore` answers (command, odometry);
+3. :class:`~auv_guidance_mpc.loop.GuidanceLoop` answers the odometry;
+4. :class:`~auv_velocity_ntsmc.loop.VelocityLoop` answers (command, odometry);
 5. the allocator turns the wrench into thrusts; the plant clips them to the thruster limits
    and integrates one step with the current and wrench of ``t_n`` (after the last state the
    chain still answers, as in the graph, and the plant stops).
@@ -42,7 +42,7 @@ from auv_dynamics.plant import PitchLimitExceeded, Plant
 from auv_dynamics.plant_config import PARAMS as PLANT_PARAMS
 from auv_dynamics.thrust_table import load_table
 from auv_dynamics.thrusters import thruster_geometry, ThrusterModel
-from auv_guidance_mpc.core import GuidanceCore, MODES
+from auv_guidance_mpc.loop import GuidanceLoop, MODES
 from auv_guidance_mpc.node_config import PARAMS as GUIDANCE_PARAMS
 from auv_guidance_mpc.node_config import settings_from_params as guidance_settings
 from auv_msgs_py import conversions as cv
@@ -54,7 +54,7 @@ from auv_msgs_py.qos import qos_for
 from auv_thrust_alloc.allocation import AllocationResult
 from auv_thrust_alloc.node_config import allocator_from_params, status_fields
 from auv_thrust_alloc.node_config import PARAMS as ALLOC_PARAMS
-from auv_velocity_ntsmc.core import VelocityCore
+from auv_velocity_ntsmc.loop import VelocityLoop
 from auv_velocity_ntsmc.node_config import PARAMS as VELOCITY_PARAMS
 from auv_velocity_ntsmc.node_config import settings_from_params as velocity_settings
 
@@ -110,10 +110,10 @@ def run_inprocess(params: dict[str, dict[str, Any]], bag: str | pathlib.Path | N
     thruster_model = ThrusterModel(thruster_geometry(thrusters), table)
     disturbance = make_disturbance(spec_from_params(with_defaults(DIST_PARAMS,
                                                                   params['disturbance'])))
-    guidance = GuidanceCore(guidance_settings(with_defaults(GUIDANCE_PARAMS,
+    guidance = GuidanceLoop(guidance_settings(with_defaults(GUIDANCE_PARAMS,
                                                             params['guidance'])))
     vel_cfg = with_defaults(VELOCITY_PARAMS, params['velocity_controller'])
-    velocity = VelocityCore(velocity_settings(vel_cfg, vel_cfg['vehicle_file'] or vehicle_file))
+    velocity = VelocityLoop(velocity_settings(vel_cfg, vel_cfg['vehicle_file'] or vehicle_file))
     alloc_cfg = with_defaults(ALLOC_PARAMS, params.get('allocator', {}))
     allocator = allocator_from_params(alloc_cfg, thrusters)
     armed = bool(alloc_cfg['auto_arm'])

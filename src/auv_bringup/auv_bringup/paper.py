@@ -122,14 +122,14 @@ def _metrics_only(scenario: Scenario, controller_name: str) -> dict:
     from auv_bringup.inprocess import run_inprocess, with_defaults
     from auv_bringup.run import git_commit
     from auv_bringup.scenario import node_parameters
-    from auv_guidance_mpc.core import GuidanceCore
+    from auv_guidance_mpc.loop import GuidanceLoop
     from auv_guidance_mpc.node_config import PARAMS as GUIDANCE_PARAMS
     from auv_guidance_mpc.node_config import settings_from_params
 
     params = node_parameters(scenario, load_controller(controller_name))
     wall0 = time.monotonic()
     res = run_inprocess(params, None)
-    reference = GuidanceCore(settings_from_params(
+    reference = GuidanceLoop(settings_from_params(
         with_defaults(GUIDANCE_PARAMS, params['guidance']))).reference
     err = res.eta - np.asarray(reference.eta(res.t), dtype=float)
     err[:, 3:] = ssa(err[:, 3:])

@@ -29,7 +29,7 @@ envelope acts on the command that leaves the guidance node, with the *measured* 
   and can end up tracking it backwards;
 * velocity box: every component within ``[-v_max, v_max]`` (also after a feed-forward).
 
-Pure numpy; the guidance core calls :meth:`PitchEnvelope.apply` on every published command.
+Pure numpy; the guidance loop calls :meth:`PitchEnvelope.apply` on every published command.
 """
 
 from __future__ import annotations

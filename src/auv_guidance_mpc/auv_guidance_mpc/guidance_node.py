@@ -10,7 +10,7 @@ Publishes, for every odometry sample, stamped with the sample's stamp
     ``eta_dot_d``, linear x/y/z and angular y/z = theta_dot, psi_dot, child frame
     ``reference``);
     ``/auv/guidance/status`` (labelled ``Float64MultiArray``, fields
-    :data:`auv_guidance_mpc.core.STATUS_FIELDS`, then ``mode`` (0 track, 1 hold, 2 off),
+    :data:`auv_guidance_mpc.loop.STATUS_FIELDS`, then ``mode`` (0 track, 1 hold, 2 off),
     ``roll`` and ``max_abs_roll`` [rad]: the roll the 5-DOF projection dropped).
 
 Operator control: the ``mode`` parameter (``track`` / ``hold`` / ``off``) can be set while
@@ -49,7 +49,7 @@ import numpy as np
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from auv_guidance_mpc.core import GuidanceCore, MODES, STATUS_FIELDS
+from auv_guidance_mpc.loop import GuidanceLoop, MODES, STATUS_FIELDS
 from auv_guidance_mpc.node_config import PARAMS, PATH_STAMPS, settings_from_params
 from auv_msgs_py import conversions as cv
 from auv_msgs_py.contract import DEFAULT_NAMESPACE
@@ -69,7 +69,7 @@ PATH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
 
 
 class GuidanceNode(Node):
-    """Thin ROS wrapper of :class:`auv_guidance_mpc.core.GuidanceCore`."""
+    """Thin ROS wrapper of :class:`auv_guidance_mpc.loop.GuidanceLoop`."""
 
     def __init__(self) -> None:
         super().__init__('guidance', namespace=DEFAULT_NAMESPACE)
@@ -78,8 +78,8 @@ class GuidanceNode(Node):
         cfg = values(self, PARAMS)
         sim_time = bool(self.get_parameter('use_sim_time').value)
         try:
-            self.core = GuidanceCore(settings_from_params(cfg))
-            self.core.set_mode(cfg['mode'])
+            self.loop = GuidanceLoop(settings_from_params(cfg))
+            self.loop.set_mode(cfg['mode'])
             odom_qos = odometry_qos(cfg['odom_qos'], sim_time)
             odom_timeout = derived_timeout(cfg['odom_timeout'], cfg['navigation_rate'])
             if cfg['path.stamps'] not in PATH_STAMPS:
@@ -124,8 +124,8 @@ class GuidanceNode(Node):
         if names & {'odom_timeout', 'navigation_rate'}:
             self.odom_watch.set_timeout(timeout)
             self.diag.health.inputs['odometry'].set_timeout(timeout)
-        if candidate['mode'] != self.core.mode:
-            self.core.set_mode(candidate['mode'])
+        if candidate['mode'] != self.loop.mode:
+            self.loop.set_mode(candidate['mode'])
             self.get_logger().info(f"mode {candidate['mode']}")
         self.cfg = candidate
         return SetParametersResult(successful=True)
@@ -135,18 +135,18 @@ class GuidanceNode(Node):
         try:
             stamps, poses = cv.path_from_msg(msg, self.cfg['world_frame'],
                                              self.cfg['max_roll'])
-            path = self.core.set_path(stamps, poses,
+            path = self.loop.set_path(stamps, poses,
                                       absolute=self.cfg['path.stamps'] == 'absolute')
         except (cv.MessageError, ValueError) as exc:
             self.rejections.reject('path (the reference in use is kept)', exc)
             return
         self.get_logger().info(f'new path: {len(poses)} poses until t = '
                                f'{path.times[-1]:.2f} s (reference time), mode '
-                               f'{self.core.mode}')
+                               f'{self.loop.mode}')
 
     def status_extra(self) -> dict[str, float]:
         """Node-level status fields: mode and the roll the projection dropped."""
-        return {'mode': float(MODES.index(self.core.mode)), **self.roll_monitor.fields()}
+        return {'mode': float(MODES.index(self.loop.mode)), **self.roll_monitor.fields()}
 
     def on_odometry(self, msg: Odometry) -> None:
         cfg = self.cfg
@@ -161,14 +161,14 @@ class GuidanceNode(Node):
         self.diag.arrived('odometry', ns)
         if not self.answers.admit(ns):
             return
-        if self.core.mode == 'off':
-            self.core.observe(ns, eta, nu)
+        if self.loop.mode == 'off':
+            self.loop.observe(ns, eta, nu)
             self.answers.send((self.pub_status, cv.status_to_msg(
                 {**dict.fromkeys(STATUS_FIELDS, float('nan')), 'stamp': ns * 1e-9,
                  'solved': 0.0, 'stale': 0.0, **self.status_extra()})))
             return
         try:
-            out = self.core.update(ns, eta, nu)
+            out = self.loop.update(ns, eta, nu)
         except ValueError as exc:
             self.rejections.reject('sample (zero command)', exc)
             self.publish_safe(ns, success=0.0)
@@ -186,7 +186,7 @@ class GuidanceNode(Node):
     def publish_safe(self, ns: int, success: float = 1.0) -> None:
         """Zero velocity command (the documented safe output) with a status saying why; in
         mode ``off`` only the status (another sender has the vehicle)."""
-        if self.core.mode != 'off':
+        if self.loop.mode != 'off':
             self.pub_cmd.publish(cv.twist_to_msg(ns, np.zeros(5)))
         status = dict.fromkeys(STATUS_FIELDS, float('nan'))
         status.update(stamp=ns * 1e-9, solved=0.0, success=success,

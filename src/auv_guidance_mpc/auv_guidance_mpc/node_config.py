@@ -1,7 +1,7 @@
 """Parameters of the ``guidance`` node (spec table) and the settings they define.
 
 Pure (no rclpy): the node declares :data:`PARAMS`; the in-process runner builds the same
-:class:`~auv_guidance_mpc.core.GuidanceSettings` from the same table.
+:class:`~auv_guidance_mpc.loop.GuidanceSettings` from the same table.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import numpy as np
 from auv_msgs_py.navigation import navigation_params, TIMEOUT_PERIODS
 from auv_msgs_py.params import ParamSpec
 
-from .core import GuidanceSettings
+from .loop import GuidanceSettings
 from .pd_outer import PdOuterConfig
 
 __all__ = ['PARAMS', 'AXES', 'settings_from_params', 'PATH_STAMPS']

@@ -104,7 +104,7 @@ class PdOuterLoop:
     def command(self, eta: ArrayLike, nu: ArrayLike, eta_d: NDArray[np.float64],
                 eta_dot_d: NDArray[np.float64]) -> NDArray[np.float64]:
         """The law of spec 8.1 for the reference ``eta_d``, ``eta_dot_d`` (5,) at the sample
-        time (what :meth:`step` evaluates; :class:`~auv_guidance_mpc.core.GuidanceCore`
+        time (what :meth:`step` evaluates; :class:`~auv_guidance_mpc.loop.GuidanceLoop`
         passes the values it has already evaluated). Arguments as :meth:`step`.
         """
         eta = as_vector('eta', eta, 5)

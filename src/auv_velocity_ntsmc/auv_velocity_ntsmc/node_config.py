@@ -1,7 +1,7 @@
 """Parameters of the ``velocity_controller`` node (spec table) and the settings they define.
 
 Pure (no rclpy): the node declares :data:`PARAMS`; the in-process runner builds the same
-:class:`~auv_velocity_ntsmc.core.VelocitySettings` from the same table. Per-DOF gains are
+:class:`~auv_velocity_ntsmc.loop.VelocitySettings` from the same table. Per-DOF gains are
 named per axis (``ntsmc.delta.surge``), as auv_controllers does.
 """
 
@@ -15,8 +15,8 @@ from auv_dynamics.params import DOF_NAMES, load_vehicle_file
 from auv_msgs_py.navigation import navigation_params, TIMEOUT_PERIODS
 from auv_msgs_py.params import ParamSpec
 
-from .core import LAWS, VelocitySettings
 from .limits import TauLimits
+from .loop import LAWS, VelocitySettings
 from .ntsmc import NtsmcConfig
 from .pd_inner import PdConfig
 from .rbf import RbfConfig

@@ -17,7 +17,7 @@ than ``input_timeout`` (by its stamp; a zero stamp is judged by arrival), else w
 wrench (``stale = 1``), which the command's deadline timer also publishes the moment it
 passes. Every output of this mode carries the stamp of an odometry sample (the safe output
 that of the newest one), so its stamps never go backwards. After a zero wrench the law
-restarts (:meth:`~auv_velocity_ntsmc.core.VelocityCore.resume`): the first step is not taken
+restarts (:meth:`~auv_velocity_ntsmc.loop.VelocityLoop.resume`): the first step is not taken
 over the whole gap. With the guidance as the sender
 the command used is the one answering the previous sample (one navigation period older
 than in ``stamp`` mode; the MPC's command is held for ``Ts`` anyway). ``auto`` (the default)
@@ -65,14 +65,14 @@ from auv_msgs_py.navigation import derived_timeout, RollMonitor
 from auv_msgs_py.node_main import run_node, StartupError
 from auv_msgs_py.params import declare, values
 from auv_msgs_py.qos import odometry_qos, publisher, subscription
-from auv_velocity_ntsmc.core import VelocityCore
+from auv_velocity_ntsmc.loop import VelocityLoop
 from auv_velocity_ntsmc.node_config import command_mode, PARAMS, settings_from_params, TUNABLE
 
 _KEEP = 20   # unmatched samples kept while waiting for their partner
 
 
 class VelocityControllerNode(Node):
-    """Thin ROS wrapper of :class:`auv_velocity_ntsmc.core.VelocityCore`."""
+    """Thin ROS wrapper of :class:`auv_velocity_ntsmc.loop.VelocityLoop`."""
 
     def __init__(self) -> None:
         super().__init__('velocity_controller', namespace=DEFAULT_NAMESPACE)
@@ -83,7 +83,7 @@ class VelocityControllerNode(Node):
                                                                        'vehicle.yaml')
         sim_time = bool(self.get_parameter('use_sim_time').value)
         try:
-            self.core = VelocityCore(settings_from_params(cfg, self.vehicle_file))
+            self.loop = VelocityLoop(settings_from_params(cfg, self.vehicle_file))
             self.mode = command_mode(cfg, sim_time)
             odom_qos = odometry_qos(cfg['odom_qos'], sim_time)
             input_timeout = derived_timeout(cfg['input_timeout'], cfg['navigation_rate'])
@@ -142,7 +142,7 @@ class VelocityControllerNode(Node):
         if gains_changed:
             try:
                 settings = settings_from_params(candidate, self.vehicle_file)
-                VelocityCore(settings)           # builds every config: full validation
+                VelocityLoop(settings)           # builds every config: full validation
             except (TypeError, ValueError) as exc:
                 return SetParametersResult(successful=False, reason=str(exc))
             self.pending = settings
@@ -198,7 +198,7 @@ class VelocityControllerNode(Node):
             self.publish_safe(nav.ns)               # no fresh command: zero wrench
             return
         if self.resume:                             # after a gap: not one step over it
-            self.core.resume(nav.nu)
+            self.loop.resume(nav.nu)
             self.resume = False
         self.compute(nav.ns, nav.eta, nav.nu, self.latest, nav.roll)
 
@@ -230,11 +230,11 @@ class VelocityControllerNode(Node):
     def compute(self, ns: int, eta, nu, v_cmd, roll: float) -> None:
         """Wrench for the sample at ``ns``; rotated into the body frame of the rolled vehicle."""
         if self.pending is not None:
-            self.core.retune(self.pending)
+            self.loop.retune(self.pending)
             self.pending = None
             self.get_logger().info('new gains in use')
         try:
-            tau, status = self.core.update(ns, eta, nu, v_cmd)
+            tau, status = self.loop.update(ns, eta, nu, v_cmd)
         except ValueError as exc:
             self.rejections.reject('sample (zero wrench)', exc)
             self.publish_safe(ns)

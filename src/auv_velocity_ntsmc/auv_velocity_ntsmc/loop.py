@@ -1,6 +1,6 @@
 """The velocity loop as the node runs it, without ROS: one call per (command, odometry) pair.
 
-:class:`VelocityCore` is what the ``velocity_controller`` node and the in-process runner both
+:class:`VelocityLoop` is what the ``velocity_controller`` node and the in-process runner both
 call, so the two produce the same numbers. Per sample at stamp ``t_n``: the held guidance
 command passes the prefilter (spec 5.9), the controller law (NTSMC + RBF, linear SMC or PD)
 gives the wrench, with ``dt = t_n - t_{n-1}`` from the stamps (the configured ``dt`` for the
@@ -24,11 +24,11 @@ from .prefilter import CommandPrefilter
 from .rbf import RbfConfig
 from .smc import SmcConfig, SmcController
 
-__all__ = ['VelocitySettings', 'VelocityCore', 'STATUS_FIELDS', 'LAWS']
+__all__ = ['VelocitySettings', 'VelocityLoop', 'STATUS_FIELDS', 'LAWS']
 
 LAWS = ('ntsmc', 'smc', 'pd')
 
-#: Controller state carried over by :meth:`VelocityCore.retune` (error integral, last
+#: Controller state carried over by :meth:`VelocityLoop.retune` (error integral, last
 #: output for the anti-windup, dirty-derivative filter of the PD).
 _STATE_ATTRIBUTES = ('_eps', '_tau_prev', '_x')
 
@@ -90,7 +90,7 @@ def build_controller(settings: VelocitySettings
     return VelocityPdController(replace(settings.pd, limits=settings.limits))
 
 
-class VelocityCore:
+class VelocityLoop:
     """Prefilter + velocity controller driven by stamps.
 
     Parameters

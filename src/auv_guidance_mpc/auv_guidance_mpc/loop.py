@@ -1,6 +1,6 @@
 """The guidance loop as the node runs it, without ROS: one call per odometry sample.
 
-:class:`GuidanceCore` is what the ``guidance`` node and the in-process runner both call, so
+:class:`GuidanceLoop` is what the ``guidance`` node and the in-process runner both call, so
 the two produce the same numbers. Per odometry sample at stamp ``t_n``:
 
 * ``method='mpc'``: the MPC is solved when ``t_n`` is at least ``Ts`` after the last solve
@@ -19,11 +19,11 @@ Times are integer nanoseconds so that "every Ts" is exact on a 0.01 s grid. The 
 time starts at the first odometry sample: ``t = 0`` in lockstep and in-process runs (whose
 stamps start at 0), the start of the mission in real time (whose stamps are wall-clock).
 
-Operator control (:data:`MODES`, :meth:`GuidanceCore.set_mode`): ``track`` follows the
+Operator control (:data:`MODES`, :meth:`GuidanceLoop.set_mode`): ``track`` follows the
 reference (the configured trajectory, or the last path given with
-:meth:`GuidanceCore.set_path`); ``hold`` keeps the pose of the last sample before hold was
+:meth:`GuidanceLoop.set_path`); ``hold`` keeps the pose of the last sample before hold was
 entered (:class:`~auv_guidance_mpc.runtime_reference.HoldPose`); ``off`` computes nothing (the
-node publishes no command; it feeds the samples to :meth:`GuidanceCore.observe`). Entering
+node publishes no command; it feeds the samples to :meth:`GuidanceLoop.observe`). Entering
 ``track`` or ``hold`` and a new path solve at the next sample. A new path starts at the
 current state (:func:`~auv_guidance_mpc.runtime_reference.joined_path`).
 """
@@ -45,7 +45,7 @@ from .pd_outer import PdOuterConfig, PdOuterLoop
 from .runtime_reference import HoldPose, joined_path
 from .trajectories import make_trajectory, Trajectory
 
-__all__ = ['GuidanceSettings', 'GuidanceOutput', 'GuidanceCore', 'STATUS_FIELDS', 'MODES']
+__all__ = ['GuidanceSettings', 'GuidanceOutput', 'GuidanceLoop', 'STATUS_FIELDS', 'MODES']
 
 #: Operator modes of the guidance (see the module docstring).
 MODES = ('track', 'hold', 'off')
@@ -135,7 +135,7 @@ class GuidanceOutput:
     status: dict[str, float]
 
 
-class GuidanceCore:
+class GuidanceLoop:
     """Guidance loop with held command, driven by odometry stamps.
 
     Parameters

@@ -17,8 +17,10 @@ API (the same calls the nodes and tests make):
   config/controllers.yaml.
 
 ``python scripts/reference_results.py`` writes them, with the commit they were made at, to
-tests/data/reference_results.npz; tests/test_reference_results.py recomputes them and
-requires equality to round-off. Regenerate only for a change that is meant to change
+tests/data/reference_results.npz (:func:`auv_bringup.run.git_commit`: ``<sha>-dirty`` when
+tracked files have uncommitted changes, which tests/test_reference_results.py refuses: commit
+the code first); tests/test_reference_results.py recomputes them and requires equality to
+round-off. Regenerate only for a change that is meant to change
 numbers (and say so in the commit).
 """
 
@@ -27,7 +29,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import pathlib
-import subprocess
 import sys
 
 import numpy as np
@@ -259,22 +260,17 @@ def compute(groups: tuple[str, ...] | None = None) -> dict[str, np.ndarray]:
     return out
 
 
-def git_commit() -> str:
-    try:
-        return subprocess.run(['git', '-C', str(ROOT), 'rev-parse', 'HEAD'], check=True,
-                              capture_output=True, text=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return 'unknown'
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--out', type=pathlib.Path, default=DEFAULT_OUT)
     args = parser.parse_args(argv)
+    from auv_bringup.run import git_commit
+
     results = compute()
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(args.out, __commit__=np.array(git_commit()), **results)
-    print(f'{len(results)} arrays written to {args.out} (commit {git_commit()[:10]})')
+    commit = git_commit()       # before the file is written (it is tracked)
+    np.savez_compressed(args.out, __commit__=np.array(commit), **results)
+    print(f'{len(results)} arrays written to {args.out} (commit {commit[:10]})')
     return 0
 
 

@@ -37,13 +37,13 @@ from rosbags.typesys import get_typestore, Stores
 import yaml
 
 from auv_bringup.bag_salvage import salvage_mcap
-from auv_msgs_py.contract import THRUSTER_NAMES
+from auv_msgs_py.contract import THRUSTER_NAMES, TOPICS
 
 __all__ = ['BagError', 'TruncatedBagWarning', 'TopicSeries', 'BagContents', 'read_bag',
            'MANIFEST_TOPIC']
 
 #: Topic carrying the run manifest (one ``std_msgs/String`` of JSON text), added by the recorder.
-MANIFEST_TOPIC = '/auv/run_manifest'
+MANIFEST_TOPIC = TOPICS['/auv/run_manifest'].name
 
 class BagError(Exception):
     """A bag cannot be read; the message names the path and the problem."""

@@ -23,11 +23,14 @@ import yaml
 
 from auv_bringup.bench_micro import BenchConfig, CONTROLLER, SCENARIO
 from auv_bringup.scenario import load_controller, load_scenario, node_parameters
+from auv_msgs_py.contract import TOPICS
 
 __all__ = ['scenario_params', 'bench_inprocess', 'lockstep_span', 'bench_graph', 'BenchNode',
            'bench_latency', 'bench_recorder']
 
-SETPOINT, ODOMETRY = '/auv/thrusters/setpoint', '/auv/odometry'
+# Topic names from the contract table (a rename there fails here, at import).
+SETPOINT, ODOMETRY, RECORDER_READY = (TOPICS[n].name for n in (
+    '/auv/thrusters/setpoint', '/auv/odometry', '/auv/recorder/ready'))
 
 
 def scenario_params(cfg: BenchConfig, duration: float, mode: str) -> dict[str, dict]:
@@ -208,9 +211,9 @@ def bench_recorder(cfg: BenchConfig, out: pathlib.Path, bench: BenchNode,
     result: dict[str, Any] = {'bag_writer_msgs_per_s': n_base / wall, 'recorder_ladder': []}
     pub = bench.node.create_publisher(JointState, SETPOINT, qos_for(SETPOINT))
     ready = threading.Event()
-    sub = bench.node.create_subscription(Bool, '/auv/recorder/ready',
+    sub = bench.node.create_subscription(Bool, RECORDER_READY,
                                          lambda m: m.data and ready.set(),
-                                         qos_for('/auv/recorder/ready'))
+                                         qos_for(RECORDER_READY))
     best = 0.0
     try:
         for rate in cfg.recorder_rates:

@@ -60,6 +60,15 @@ from auv_velocity_ntsmc.node_config import settings_from_params as velocity_sett
 
 __all__ = ['InProcessRun', 'run_inprocess', 'with_defaults']
 
+# The bag's topic names, from the contract table (a rename there fails here, at import).
+(CLOCK, ODOM, CURRENT, WRENCH_DIST, CMD_VEL, REFERENCE, GUIDANCE_STATUS, WRENCH_CMD,
+ VELOCITY_STATUS, SETPOINT, THRUSTER_STATUS, MANIFEST, ARMED, DIAGNOSTICS) = (
+    TOPICS[n].name for n in (
+        '/clock', '/auv/odometry', '/auv/disturbance/current', '/auv/disturbance/wrench',
+        '/auv/cmd_vel', '/auv/guidance/reference', '/auv/guidance/status', '/auv/wrench_cmd',
+        '/auv/velocity_controller/status', '/auv/thrusters/setpoint', '/auv/thrusters/status',
+        '/auv/run_manifest', '/auv/armed', '/diagnostics'))
+
 
 def with_defaults(specs: tuple[ParamSpec, ...], overrides: dict[str, Any]) -> dict[str, Any]:
     """Parameter values as a node would hold them: spec defaults overlaid with overrides."""
@@ -123,11 +132,11 @@ def run_inprocess(params: dict[str, dict[str, Any]], bag: str | pathlib.Path | N
     writer = None if bag is None else BagWriter(bag)
     if writer is not None:
         for name in RECORDED_TOPICS:
-            if name != '/diagnostics':     # no nodes: no node health
+            if name != DIAGNOSTICS:     # no nodes: no node health
                 writer.add_topic(name, TOPICS[name].type, [qos_for(name)])
         if manifest is not None:
-            writer.write_message('/auv/run_manifest', 0, String(data=manifest))
-        writer.write_message('/auv/armed', 0, Bool(data=armed))
+            writer.write_message(MANIFEST, 0, String(data=manifest))
+        writer.write_message(ARMED, 0, Bool(data=armed))
 
     def record(topic: str, ns: int, make: Callable[..., Any], *args: Any) -> None:
         """Write ``make(*args)`` to the bag; nothing is built when not recording."""
@@ -156,8 +165,8 @@ def run_inprocess(params: dict[str, dict[str, Any]], bag: str | pathlib.Path | N
             ns = n * dt_ns
             if n == 0:
                 state = plant.state     # later steps: the state plant.step returned
-            record('/clock', ns, cv.clock_msg, ns)
-            record('/auv/odometry', ns, cv.odometry_to_msg, ns, state.eta, state.nu)
+            record(CLOCK, ns, cv.clock_msg, ns)
+            record(ODOM, ns, cv.odometry_to_msg, ns, state.eta, state.nu)
             nav = cv.odometry_roundtrip(ns, state.eta, state.nu)   # what the nodes read
             eta, nu = nav.eta, nav.nu
             t_log.append(ns * 1e-9)
@@ -166,20 +175,20 @@ def run_inprocess(params: dict[str, dict[str, Any]], bag: str | pathlib.Path | N
             sample = disturbance.sample(ns * 1e-9)
             if n == 0:           # relative velocity from the current of t = 0 (as the plant
                 plant.reset(current0=sample.current_ned)  # node does): nu(0) over ground
-            record('/auv/disturbance/current', ns, cv.current_to_msg, ns, sample.current_ned)
-            record('/auv/disturbance/wrench', ns, cv.wrench_to_msg, ns, sample.wrench)
+            record(CURRENT, ns, cv.current_to_msg, ns, sample.current_ned)
+            record(WRENCH_DIST, ns, cv.wrench_to_msg, ns, sample.wrench)
             out = guidance.update(ns, eta, nu)
-            record('/auv/cmd_vel', ns, cv.twist_to_msg, ns, out.v_cmd)
-            record('/auv/guidance/reference', ns, cv.odometry_to_msg, ns, out.eta_ref,
+            record(CMD_VEL, ns, cv.twist_to_msg, ns, out.v_cmd)
+            record(REFERENCE, ns, cv.odometry_to_msg, ns, out.eta_ref,
                    out.eta_dot_ref, WORLD_FRAME, 'reference')
-            record('/auv/guidance/status', ns, guidance_status, out.status)
+            record(GUIDANCE_STATUS, ns, guidance_status, out.status)
             tau, vstatus = velocity.update(ns, eta, nu, out.v_cmd)
-            record('/auv/wrench_cmd', ns, cv.wrench_to_msg, ns, tau)
-            record('/auv/velocity_controller/status', ns, velocity_status, vstatus)
+            record(WRENCH_CMD, ns, cv.wrench_to_msg, ns, tau)
+            record(VELOCITY_STATUS, ns, velocity_status, vstatus)
             result = allocator.allocate(tau)
             thrust = result.thrust if armed else np.zeros(5)
-            record('/auv/thrusters/setpoint', ns, cv.thrust_to_msg, ns, thrust)
-            record('/auv/thrusters/status', ns, thruster_status, ns, thrust, result)
+            record(SETPOINT, ns, cv.thrust_to_msg, ns, thrust)
+            record(THRUSTER_STATUS, ns, thruster_status, ns, thrust, result)
             if n == steps:       # the graph answers the last state too; the plant stops
                 break
             try:

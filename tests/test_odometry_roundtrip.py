@@ -47,11 +47,12 @@ def test_message_fields_are_the_values():
 
 
 @pytest.mark.parametrize('index, value, text', [
-    (0, math.nan, 'odometry position: contains NaN'),
-    (2, 2e5, 'odometry position: |value| 200000 m exceeds'),
-    (5, math.inf, 'odometry twist: contains NaN or Inf'),
-    (6, 25.0, 'odometry twist linear: |value| 25 m/s exceeds'),
-    (9, -11.0, 'odometry twist angular: |value| 11 rad/s exceeds'),
+    (0, math.nan, 'odometry position: expected shape (3,) of finite numbers, got NaN at index 0'),
+    (2, 2e5, 'odometry position: expected every |entry| <= 100000 [m], got 200000.0 at index 2'),
+    (5, math.inf, 'odometry twist: expected shape (6,) of finite numbers, got Inf at index 0'),
+    (6, 25.0, 'odometry twist linear: expected every |entry| <= 20 [m/s], got 25.0 at index 1'),
+    (9, -11.0, 'odometry twist angular: expected every |entry| <= 10 [rad/s], got -11.0 at '
+     'index 2'),
 ])
 def test_roundtrip_refuses_what_the_message_path_refuses(index, value, text):
     eta, nu = np.array([1.0, 2.0, 3.0, 0.1, 0.2]), np.array([0.5, 0.0, 0.1, 0.01, 0.02])

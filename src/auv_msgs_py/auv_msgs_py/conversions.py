@@ -77,10 +77,8 @@ def _bounded(name: str, values: NDArray[np.float64], limit: float, unit: str
 def _finite_values(name: str, values: Sequence[float], n: int) -> list[float]:
     """:func:`_finite` for a few scalars (message fields), without numpy's per-call cost."""
     vals = list(map(float, values))
-    if len(vals) != n:
-        raise MessageError(f'{name}: expected {n} values, got shape ({len(vals)},)')
-    if not all(map(math.isfinite, vals)):
-        raise MessageError(f'{name}: contains NaN or Inf: {vals}')
+    if len(vals) != n or not all(map(math.isfinite, vals)):
+        _finite(name, vals, n)          # raises, in the validator's words
     return vals
 
 
@@ -88,8 +86,7 @@ def _bounded_values(name: str, values: Sequence[float], limit: float, unit: str)
     """:func:`_bounded` for a few finite scalars."""
     worst = max(map(abs, values)) if values else 0.0
     if worst > limit:
-        raise MessageError(f'{name}: |value| {worst:g} {unit} exceeds the plausible '
-                           f'{limit:g} {unit}')
+        _bounded(name, np.array(values, dtype=float), limit, unit)  # raises, the same words
 
 
 def _check_frame(name: str, got: str, expected: str) -> None:

@@ -7,7 +7,7 @@ API (the same calls the nodes and tests make):
 * plant: RK4 trajectories of :class:`~auv_dynamics.plant.Plant` under a given thrust, with
   current and disturbance wrench, for ``substeps`` 1 and 2, and :meth:`Plant.advance`;
 * velocity control: NTSMC + RBF (spec law; improved law with linear zone, error signal and
-  projection), linear SMC and PD through :class:`~auv_velocity_ntsmc.core.VelocityCore`,
+  projection), linear SMC and PD through :class:`~auv_velocity_ntsmc.loop.VelocityLoop`,
   on a fixed input sequence;
 * allocation: the three saturation modes and a failed thruster on fixed wrenches;
 * swarm: :class:`~auv_guidance_mpc.pso.ParticleSwarm` (each variant, a quadratic-penalty
@@ -17,8 +17,10 @@ API (the same calls the nodes and tests make):
   config/controllers.yaml.
 
 ``python scripts/reference_results.py`` writes them, with the commit they were made at, to
-tests/data/reference_results.npz; tests/test_reference_results.py recomputes them and
-requires equality to round-off. Regenerate only for a change that is meant to change
+tests/data/reference_results.npz (:func:`auv_bringup.run.git_commit`: ``<sha>-dirty`` when
+tracked files have uncommitted changes, which tests/test_reference_results.py refuses: commit
+the code first); tests/test_reference_results.py recomputes them and requires equality to
+round-off. Regenerate only for a change that is meant to change
 numbers (and say so in the commit).
 """
 
@@ -27,7 +29,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import pathlib
-import subprocess
 import sys
 
 import numpy as np
@@ -131,18 +132,18 @@ def _core_results(eta, nu, v_d) -> dict[str, np.ndarray]:
     from auv_bringup.inprocess import with_defaults
     from auv_bringup.scenario import load_controller, load_scenario, node_parameters
     from auv_msgs_py.install_paths import default_config_path
-    from auv_velocity_ntsmc.core import VelocityCore
+    from auv_velocity_ntsmc.loop import VelocityLoop
     from auv_velocity_ntsmc.node_config import PARAMS, settings_from_params
 
     out = {}
     for controller in ('mpc_apso_ntsmc', 'mpc_pso_smc', 'pd_pd', 'mpc_apso_ntsmc_improved'):
         params = node_parameters(load_scenario('case1_wave'), load_controller(controller))
-        core = VelocityCore(settings_from_params(
+        loop = VelocityLoop(settings_from_params(
             with_defaults(PARAMS, params['velocity_controller']),
             default_config_path('auv_dynamics', 'vehicle.yaml')))
         rows = []
         for i in range(len(eta)):
-            tau, _ = core.update(i * 10_000_000, eta[i], nu[i], v_d[i])
+            tau, _ = loop.update(i * 10_000_000, eta[i], nu[i], v_d[i])
             rows.append(np.asarray(tau, dtype=float))
         out[f'velocity/core_{controller}'] = np.array(rows)
     return out
@@ -171,9 +172,10 @@ def allocation_results() -> dict[str, np.ndarray]:
 
 def swarm_results() -> dict[str, np.ndarray]:
     """Seeded swarm solves: bare ParticleSwarm and every MPC profile."""
-    from auv_bringup.bench import helix_instances
+    from auv_bringup.bench_micro import helix_instances
     from auv_guidance_mpc.mpc import MpcGuidance, profile_config
-    from auv_guidance_mpc.pso import ParticleSwarm, PsoConfig, QuadraticPenaltyFitness
+    from auv_guidance_mpc.penalty_fitness import QuadraticPenaltyFitness
+    from auv_guidance_mpc.pso import ParticleSwarm, PsoConfig
     from auv_guidance_mpc.trajectories import Case1Helix
 
     out = {}
@@ -258,22 +260,17 @@ def compute(groups: tuple[str, ...] | None = None) -> dict[str, np.ndarray]:
     return out
 
 
-def git_commit() -> str:
-    try:
-        return subprocess.run(['git', '-C', str(ROOT), 'rev-parse', 'HEAD'], check=True,
-                              capture_output=True, text=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return 'unknown'
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--out', type=pathlib.Path, default=DEFAULT_OUT)
     args = parser.parse_args(argv)
+    from auv_bringup.run import git_commit
+
     results = compute()
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(args.out, __commit__=np.array(git_commit()), **results)
-    print(f'{len(results)} arrays written to {args.out} (commit {git_commit()[:10]})')
+    commit = git_commit()       # before the file is written (it is tracked)
+    np.savez_compressed(args.out, __commit__=np.array(commit), **results)
+    print(f'{len(results)} arrays written to {args.out} (commit {commit[:10]})')
     return 0
 
 

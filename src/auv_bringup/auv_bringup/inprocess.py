@@ -8,8 +8,8 @@ bus), so a scenario gives the same numbers in both modes (tested to 1e-9):
    back as a node reads it (:func:`auv_msgs_py.conversions.odometry_roundtrip`: the same
    formulas as the message conversion, without building the message object);
 2. the disturbance model is sampled at ``t_n``;
-3. :class:`~auv_guidance_mpc.core.GuidanceCore` answers the odometry;
-4. :class:`~auv_velocity_ntsmc.core.VelocityCore` answers (command, odometry);
+3. :class:`~auv_guidance_mpc.loop.GuidanceLoop` answers the odometry;
+4. :class:`~auv_velocity_ntsmc.loop.VelocityLoop` answers (command, odometry);
 5. the allocator turns the wrench into thrusts; the plant clips them to the thruster limits
    and integrates one step with the current and wrench of ``t_n`` (after the last state the
    chain still answers, as in the graph, and the plant stops).
@@ -42,7 +42,7 @@ from auv_dynamics.plant import PitchLimitExceeded, Plant
 from auv_dynamics.plant_config import PARAMS as PLANT_PARAMS
 from auv_dynamics.thrust_table import load_table
 from auv_dynamics.thrusters import thruster_geometry, ThrusterModel
-from auv_guidance_mpc.core import GuidanceCore, MODES
+from auv_guidance_mpc.loop import GuidanceLoop, MODES
 from auv_guidance_mpc.node_config import PARAMS as GUIDANCE_PARAMS
 from auv_guidance_mpc.node_config import settings_from_params as guidance_settings
 from auv_msgs_py import conversions as cv
@@ -54,11 +54,20 @@ from auv_msgs_py.qos import qos_for
 from auv_thrust_alloc.allocation import AllocationResult
 from auv_thrust_alloc.node_config import allocator_from_params, status_fields
 from auv_thrust_alloc.node_config import PARAMS as ALLOC_PARAMS
-from auv_velocity_ntsmc.core import VelocityCore
+from auv_velocity_ntsmc.loop import VelocityLoop
 from auv_velocity_ntsmc.node_config import PARAMS as VELOCITY_PARAMS
 from auv_velocity_ntsmc.node_config import settings_from_params as velocity_settings
 
 __all__ = ['InProcessRun', 'run_inprocess', 'with_defaults']
+
+# The bag's topic names, from the contract table (a rename there fails here, at import).
+(CLOCK, ODOM, CURRENT, WRENCH_DIST, CMD_VEL, REFERENCE, GUIDANCE_STATUS, WRENCH_CMD,
+ VELOCITY_STATUS, SETPOINT, THRUSTER_STATUS, MANIFEST, ARMED, DIAGNOSTICS) = (
+    TOPICS[n].name for n in (
+        '/clock', '/auv/odometry', '/auv/disturbance/current', '/auv/disturbance/wrench',
+        '/auv/cmd_vel', '/auv/guidance/reference', '/auv/guidance/status', '/auv/wrench_cmd',
+        '/auv/velocity_controller/status', '/auv/thrusters/setpoint', '/auv/thrusters/status',
+        '/auv/run_manifest', '/auv/armed', '/diagnostics'))
 
 
 def with_defaults(specs: tuple[ParamSpec, ...], overrides: dict[str, Any]) -> dict[str, Any]:
@@ -110,10 +119,10 @@ def run_inprocess(params: dict[str, dict[str, Any]], bag: str | pathlib.Path | N
     thruster_model = ThrusterModel(thruster_geometry(thrusters), table)
     disturbance = make_disturbance(spec_from_params(with_defaults(DIST_PARAMS,
                                                                   params['disturbance'])))
-    guidance = GuidanceCore(guidance_settings(with_defaults(GUIDANCE_PARAMS,
+    guidance = GuidanceLoop(guidance_settings(with_defaults(GUIDANCE_PARAMS,
                                                             params['guidance'])))
     vel_cfg = with_defaults(VELOCITY_PARAMS, params['velocity_controller'])
-    velocity = VelocityCore(velocity_settings(vel_cfg, vel_cfg['vehicle_file'] or vehicle_file))
+    velocity = VelocityLoop(velocity_settings(vel_cfg, vel_cfg['vehicle_file'] or vehicle_file))
     alloc_cfg = with_defaults(ALLOC_PARAMS, params.get('allocator', {}))
     allocator = allocator_from_params(alloc_cfg, thrusters)
     armed = bool(alloc_cfg['auto_arm'])
@@ -123,11 +132,11 @@ def run_inprocess(params: dict[str, dict[str, Any]], bag: str | pathlib.Path | N
     writer = None if bag is None else BagWriter(bag)
     if writer is not None:
         for name in RECORDED_TOPICS:
-            if name != '/diagnostics':     # no nodes: no node health
+            if name != DIAGNOSTICS:     # no nodes: no node health
                 writer.add_topic(name, TOPICS[name].type, [qos_for(name)])
         if manifest is not None:
-            writer.write_message('/auv/run_manifest', 0, String(data=manifest))
-        writer.write_message('/auv/armed', 0, Bool(data=armed))
+            writer.write_message(MANIFEST, 0, String(data=manifest))
+        writer.write_message(ARMED, 0, Bool(data=armed))
 
     def record(topic: str, ns: int, make: Callable[..., Any], *args: Any) -> None:
         """Write ``make(*args)`` to the bag; nothing is built when not recording."""
@@ -156,8 +165,8 @@ def run_inprocess(params: dict[str, dict[str, Any]], bag: str | pathlib.Path | N
             ns = n * dt_ns
             if n == 0:
                 state = plant.state     # later steps: the state plant.step returned
-            record('/clock', ns, cv.clock_msg, ns)
-            record('/auv/odometry', ns, cv.odometry_to_msg, ns, state.eta, state.nu)
+            record(CLOCK, ns, cv.clock_msg, ns)
+            record(ODOM, ns, cv.odometry_to_msg, ns, state.eta, state.nu)
             nav = cv.odometry_roundtrip(ns, state.eta, state.nu)   # what the nodes read
             eta, nu = nav.eta, nav.nu
             t_log.append(ns * 1e-9)
@@ -166,20 +175,20 @@ def run_inprocess(params: dict[str, dict[str, Any]], bag: str | pathlib.Path | N
             sample = disturbance.sample(ns * 1e-9)
             if n == 0:           # relative velocity from the current of t = 0 (as the plant
                 plant.reset(current0=sample.current_ned)  # node does): nu(0) over ground
-            record('/auv/disturbance/current', ns, cv.current_to_msg, ns, sample.current_ned)
-            record('/auv/disturbance/wrench', ns, cv.wrench_to_msg, ns, sample.wrench)
+            record(CURRENT, ns, cv.current_to_msg, ns, sample.current_ned)
+            record(WRENCH_DIST, ns, cv.wrench_to_msg, ns, sample.wrench)
             out = guidance.update(ns, eta, nu)
-            record('/auv/cmd_vel', ns, cv.twist_to_msg, ns, out.v_cmd)
-            record('/auv/guidance/reference', ns, cv.odometry_to_msg, ns, out.eta_ref,
+            record(CMD_VEL, ns, cv.twist_to_msg, ns, out.v_cmd)
+            record(REFERENCE, ns, cv.odometry_to_msg, ns, out.eta_ref,
                    out.eta_dot_ref, WORLD_FRAME, 'reference')
-            record('/auv/guidance/status', ns, guidance_status, out.status)
+            record(GUIDANCE_STATUS, ns, guidance_status, out.status)
             tau, vstatus = velocity.update(ns, eta, nu, out.v_cmd)
-            record('/auv/wrench_cmd', ns, cv.wrench_to_msg, ns, tau)
-            record('/auv/velocity_controller/status', ns, velocity_status, vstatus)
+            record(WRENCH_CMD, ns, cv.wrench_to_msg, ns, tau)
+            record(VELOCITY_STATUS, ns, velocity_status, vstatus)
             result = allocator.allocate(tau)
             thrust = result.thrust if armed else np.zeros(5)
-            record('/auv/thrusters/setpoint', ns, cv.thrust_to_msg, ns, thrust)
-            record('/auv/thrusters/status', ns, thruster_status, ns, thrust, result)
+            record(SETPOINT, ns, cv.thrust_to_msg, ns, thrust)
+            record(THRUSTER_STATUS, ns, thruster_status, ns, thrust, result)
             if n == steps:       # the graph answers the last state too; the plant stops
                 break
             try:

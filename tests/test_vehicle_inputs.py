@@ -264,30 +264,42 @@ def test_external_cmd_vel_moves_the_vehicle_and_the_wrench_stops_within_the_time
             'input_timeout_s': timeout})
 
 
+def _velocity_controller_alone(tmp_path, **settings):
+    """The velocity controller's executable with the real-time parameters and ``settings``."""
+    params = realtime_params()['velocity_controller']
+    params.update(settings)
+    return start_node('auv_velocity_ntsmc', 'velocity_controller', 'velocity_controller',
+                      params, tmp_path)
+
+
+def _command_and_odometry_publishers(pl):
+    """``cmd_vel`` and (best-effort) odometry publishers, once the node subscribes; the
+    wrench recorded."""
+    from geometry_msgs.msg import TwistStamped, WrenchStamped
+    from nav_msgs.msg import Odometry
+
+    cmd_pub = pl.publisher(TwistStamped, '/auv/cmd_vel')
+    odom_pub = pl.publisher(Odometry, '/auv/odometry', pl.sensor_qos)
+    pl.record(WrenchStamped, '/auv/wrench_cmd')
+    assert pl.wait(lambda: cmd_pub.get_subscription_count() >= 1
+                   and odom_pub.get_subscription_count() >= 1)
+    return cmd_pub, odom_pub
+
+
 def test_a_command_deadline_before_any_odometry_sends_nothing_and_stamps_never_go_back(
         tmp_path):
     """Latest mode: the command's deadline passing before the first odometry sample has no
     sample to answer, so no wrench goes out (before this, one stamped with the deadline's
     time did, and the first sample, stamped before it, then went backwards at the
     allocator: seen on a loaded machine); the samples that follow are answered in order."""
-    from geometry_msgs.msg import TwistStamped, WrenchStamped
-    from nav_msgs.msg import Odometry
-
-    params = realtime_params()
-    vc = params['velocity_controller']
-    vc.update(command_mode='latest', input_timeout=0.2, odom_timeout=0.3)
-    proc = start_node('auv_velocity_ntsmc', 'velocity_controller', 'velocity_controller',
-                      vc, tmp_path)
+    proc = _velocity_controller_alone(tmp_path, command_mode='latest', input_timeout=0.2,
+                                      odom_timeout=0.3)
     eta = np.array([0.0, 10.0, 0.0, 0.0, 0.0])
     command = np.array([0.3, 0.0, 0.0, 0.0, 0.0])
     try:
         with ros_context() as ctx:
             pl = Player(ctx)
-            cmd_pub = pl.publisher(TwistStamped, '/auv/cmd_vel')
-            odom_pub = pl.publisher(Odometry, '/auv/odometry', pl.sensor_qos)
-            pl.record(WrenchStamped, '/auv/wrench_cmd')
-            assert pl.wait(lambda: cmd_pub.get_subscription_count() >= 1
-                           and odom_pub.get_subscription_count() >= 1)
+            cmd_pub, odom_pub = _command_and_odometry_publishers(pl)
             early = pl.now() - 50_000_000           # a sample taken before the deadline
             cmd_pub.publish(pl.cv.twist_to_msg(pl.now(), command))
             pl.spin(0.6)                                # past the 0.2 s command deadline
@@ -316,22 +328,13 @@ def test_a_pair_answered_after_the_deadline_goes_out_in_stamp_order(tmp_path):
     so a pair stamped after that one but before the deadline's time, delayed yet still fresh,
     is answered in order (the zero wrench stamped at the deadline's time made that answer go
     backwards at the allocator: seen on a loaded machine)."""
-    from geometry_msgs.msg import TwistStamped, WrenchStamped
-    from nav_msgs.msg import Odometry
-
-    params = realtime_params()
-    vc = params['velocity_controller']
-    vc.update(command_mode='stamp', input_timeout=1.0)
-    proc = start_node('auv_velocity_ntsmc', 'velocity_controller', 'velocity_controller',
-                      vc, tmp_path)
+    proc = _velocity_controller_alone(tmp_path, command_mode='stamp', input_timeout=1.0)
     eta = np.array([0.0, 10.0, 0.0, 0.0, 0.0])
     command = np.array([0.3, 0.0, 0.0, 0.0, 0.0])
     try:
         with ros_context() as ctx:
             pl = Player(ctx)
-            cmd_pub = pl.publisher(TwistStamped, '/auv/cmd_vel')
-            odom_pub = pl.publisher(Odometry, '/auv/odometry', pl.sensor_qos)
-            pl.record(WrenchStamped, '/auv/wrench_cmd')
+            cmd_pub, odom_pub = _command_and_odometry_publishers(pl)
             sent = []
 
             def pair(ns=None):
@@ -340,8 +343,6 @@ def test_a_pair_answered_after_the_deadline_goes_out_in_stamp_order(tmp_path):
                 cmd_pub.publish(pl.cv.twist_to_msg(ns, command))
                 odom_pub.publish(pl.cv.odometry_to_msg(ns, eta, np.zeros(5)))
 
-            assert pl.wait(lambda: cmd_pub.get_subscription_count() >= 1
-                           and odom_pub.get_subscription_count() >= 1)
             assert pl.wait(lambda: len(pl.got['/auv/wrench_cmd']) >= 5, every=pair,
                            period=0.05)
             last = sent[-1]                              # then nothing until the deadline

@@ -39,6 +39,8 @@ FIGURES = (
     ('in-process 100 s run, no bag', 'inprocess_wall_s_per_100s', '{:.2f} s'),
     ('in-process 100 s run, with bag', 'inprocess_recording_wall_s_per_100s', '{:.2f} s'),
     ('lockstep graph real-time factor', 'graph_realtime_factor', '{:.1f}'),
+    ('lockstep graph step', 'graph_step_ms', '{:.2f} ms'),
+    ('one bare rclpy hop, median (transport floor = 4 hops)', 'hop_ms.median', '{:.3f} ms'),
     ('odometry -> setpoint latency p50', 'latency_ms.p50', '{:.2f} ms'),
     ('odometry -> setpoint latency p99', 'latency_ms.p99', '{:.2f} ms'),
     ('one odometry hop p99 (baseline)', 'odometry_latency_ms.p99', '{:.2f} ms'),

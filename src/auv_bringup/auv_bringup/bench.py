@@ -22,6 +22,10 @@ Measured (keys of ``OUT/bench.json``; times are wall clock, ``time.perf_counter`
 * ``graph_realtime_factor``: the same through the lockstep node graph with the recorder (as
   ``make run``), timed from the plant's ``lockstep started`` log line to ``run finished``;
   ``graph_to_inprocess_ratio`` = graph wall / wall of the in-process run with its bag.
+* ``hop_ms``: one bare rclpy hop (half the round trip of an ``Odometry`` through an echo node
+  in a child process, the odometry's QoS); ``graph_step_ms`` = graph wall / steps,
+  ``graph_floor_ms`` = ``LOCKSTEP_HOPS`` (4: odometry -> guidance -> velocity controller ->
+  allocator -> plant) x the median hop, ``graph_floor_ratio`` = their ratio (target <= 1.3).
 * ``latency_ms``: real-time graph, odometry stamp -> arrival of the setpoint with that stamp at
   a subscriber in this process; baseline the odometry's own arrival (one hop).
 * ``recorder_msgs_per_s``: highest rate at which the recorder node wrote all N setpoints sent
@@ -57,10 +61,12 @@ from auv_bringup.bench_micro import bench_guidance, bench_inner, BenchConfig
 from auv_bringup.bench_report import evaluate_targets, format_table
 from auv_bringup.bench_runs import (
     bench_graph,
+    bench_hop,
     bench_inprocess,
     bench_latency,
     bench_recorder,
     BenchNode,
+    graph_floor,
 )
 from auv_bringup.run import git_commit
 from auv_msgs_py.install_paths import repo_root
@@ -95,6 +101,9 @@ def run_benchmarks(cfg: BenchConfig, out: pathlib.Path, domain_id: int,
         results.update(fun())
     bench = BenchNode(domain_id)
     try:
+        log('[bench] transport floor (one bare rclpy hop) ...')
+        results.update(bench_hop(cfg, bench, domain_id))
+        results.update(graph_floor(results, cfg))
         log('[bench] real-time latency ...')
         results.update(bench_latency(cfg, out, bench, domain_id))
         log('[bench] recorder throughput ...')

@@ -13,6 +13,8 @@ TARGETS = (
     ('exact QP step, median', 'guidance_step_ms.qp.median', '<=', 0.1, 'ms'),
     ('in-process real-time factor', 'inprocess_realtime_factor', '>=', 50.0, ''),
     ('lockstep graph real-time factor', 'graph_realtime_factor', '>=', 10.0, ''),
+    ('lockstep graph step / transport floor (4 bare hops)', 'graph_floor_ratio', '<=', 1.3,
+     ''),
     ('odometry-to-setpoint latency p99', 'latency_ms.p99', '<=', 2.0, 'ms'),
     # issue 16: the in-process run where users wait, per 100 s of scenario
     ('in-process 100 s run, no bag', 'inprocess_wall_s_per_100s', '<=', 2.0, 's'),
@@ -92,6 +94,9 @@ def format_table(r: dict[str, Any]) -> str:
         ('lockstep graph RTF', f"{r['graph_realtime_factor']:.1f}",
          f"in-process with bag {r['inprocess_realtime_factor_recording']:.1f}",
          f"{r['graph_to_inprocess_ratio']:.1f}x wall", status['graph_realtime_factor']),
+        ('lockstep graph step', f"{r['graph_step_ms']:.2f} ms",
+         f"4 bare hops {r['graph_floor_ms']:.2f} ms (hop p50 {r['hop_ms']['median']:.3f} ms)",
+         f"{r['graph_floor_ratio']:.1f}x", status['graph_floor_ratio']),
         ('odom->setpoint latency p50 / p99', f"{lat['p50']:.2f} / {lat['p99']:.2f} ms",
          f"odometry {odo['p50']:.2f} / {odo['p99']:.2f} ms",
          f"{r['latency_ratio_to_odometry']:.1f}x", status['latency_ms.p99']),

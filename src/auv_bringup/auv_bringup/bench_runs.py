@@ -13,7 +13,9 @@ import math
 import os
 import pathlib
 import re
+import signal
 import subprocess
+import sys
 import threading
 import time
 from typing import Any
@@ -21,12 +23,16 @@ from typing import Any
 import numpy as np
 import yaml
 
-from auv_bringup.bench_micro import BenchConfig, CONTROLLER, SCENARIO
+from auv_bringup.bench_micro import BenchConfig, CONTROLLER, SCENARIO, stats
 from auv_bringup.scenario import load_controller, load_scenario, node_parameters
 from auv_msgs_py.contract import TOPICS
 
 __all__ = ['scenario_params', 'bench_inprocess', 'lockstep_span', 'bench_graph', 'BenchNode',
-           'bench_latency', 'bench_recorder']
+           'bench_hop', 'graph_floor', 'LOCKSTEP_HOPS', 'bench_latency', 'bench_recorder']
+
+#: Sequential hops of one lockstep step: odometry -> guidance -> velocity controller ->
+#: allocator -> plant (the disturbance answers beside the guidance, off the critical path).
+LOCKSTEP_HOPS = 4
 
 # Topic names from the contract table (a rename there fails here, at import).
 SETPOINT, ODOMETRY, RECORDER_READY = (TOPICS[n].name for n in (
@@ -115,6 +121,86 @@ class BenchNode:
         self.executor.shutdown()
         self.node.destroy_node()
         self.rclpy.try_shutdown(context=self.context)
+
+
+_ECHO = """
+import rclpy
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from auv_msgs_py.qos import qos_for
+rclpy.init()
+node = Node('bench_echo')
+qos = qos_for('/auv/odometry')
+pong = node.create_publisher(Odometry, '/bench/pong', qos)
+node.create_subscription(Odometry, '/bench/ping', pong.publish, qos)
+try:
+    rclpy.spin(node)
+except KeyboardInterrupt:
+    pass
+"""
+
+
+def bench_hop(cfg: BenchConfig, bench: BenchNode, domain_id: int) -> dict[str, Any]:
+    """The transport floor: one bare rclpy hop between two processes, as the graph's.
+
+    An echo node in a child process (rclpy, ``SingleThreadedExecutor``, the odometry's QoS)
+    returns every ``nav_msgs/Odometry`` it gets; this process sends one at a time and waits
+    for it. ``hop_ms`` = half the round trip (the same message, executor and transport as a
+    hop of the lockstep graph, without any computation).
+    """
+    from nav_msgs.msg import Odometry
+
+    from auv_msgs_py.qos import qos_for
+
+    env = {**os.environ, 'ROS_DOMAIN_ID': str(domain_id)}
+    proc = subprocess.Popen([sys.executable, '-c', _ECHO], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    got = threading.Event()
+    qos = qos_for(ODOMETRY)
+    pub = bench.node.create_publisher(Odometry, '/bench/ping', qos)
+    sub = bench.node.create_subscription(Odometry, '/bench/pong', lambda _m: got.set(), qos)
+    n_warm, n = (5, 50) if cfg.quick else (50, 1000)
+    rtt: list[float] = []
+    try:
+        end = time.monotonic() + 30.0
+        while not (pub.get_subscription_count() and sub.get_publisher_count()):
+            if proc.poll() is not None:
+                err = proc.stderr.read().decode(errors='replace') if proc.stderr else ''
+                raise RuntimeError(f'bench echo node exited ({proc.returncode}): {err[-500:]}')
+            if time.monotonic() > end:
+                raise RuntimeError('bench echo node did not connect within 30 s')
+            time.sleep(0.05)
+        msg = Odometry()
+        for k in range(n_warm + n):
+            got.clear()
+            t0 = time.perf_counter()
+            pub.publish(msg)
+            if not got.wait(2.0):
+                continue                           # lost (best effort): not a sample
+            if k >= n_warm:
+                rtt.append(time.perf_counter() - t0)
+    finally:
+        bench.node.destroy_publisher(pub)
+        bench.node.destroy_subscription(sub)
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(10.0)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    if len(rtt) < n // 2:
+        raise RuntimeError(f'bench hop: only {len(rtt)} of {n} round trips came back')
+    return {'hop_ms': stats(np.asarray(rtt) * 0.5, 1e3)}
+
+
+def graph_floor(results: dict[str, Any], cfg: BenchConfig) -> dict[str, Any]:
+    """The lockstep graph's step time against its transport floor, ``LOCKSTEP_HOPS`` bare
+    hops: ``graph_floor_ratio`` = (graph wall / steps) / (hops x median hop)."""
+    steps = cfg.scenario_s / load_scenario(SCENARIO).dt
+    step_ms = results['graph_wall_s'] / steps * 1e3
+    floor_ms = LOCKSTEP_HOPS * results['hop_ms']['median']
+    return {'graph_step_ms': step_ms, 'graph_floor_ms': floor_ms,
+            'graph_floor_ratio': step_ms / floor_ms}
 
 
 def bench_latency(cfg: BenchConfig, out: pathlib.Path, bench: BenchNode,

@@ -41,8 +41,10 @@ FIGURES = (
     ('lockstep graph real-time factor', 'graph_realtime_factor', '{:.1f}'),
     ('lockstep graph step', 'graph_step_ms', '{:.2f} ms'),
     ('one bare rclpy hop, median (transport floor = 4 hops)', 'hop_ms.median', '{:.3f} ms'),
-    ('odometry -> setpoint latency p50', 'latency_ms.p50', '{:.2f} ms'),
-    ('odometry -> setpoint latency p99', 'latency_ms.p99', '{:.2f} ms'),
+    ('odometry -> setpoints at the allocator, p50', 'allocator_latency_ms.p50', '{:.2f} ms'),
+    ('odometry -> setpoints at the allocator, p99', 'allocator_latency_ms.p99', '{:.2f} ms'),
+    ('same, two busy processes, p99', 'latency_busy2.allocator_latency_ms.p99', '{:.2f} ms'),
+    ('odometry -> setpoint arrival at a subscriber, p99', 'latency_ms.p99', '{:.2f} ms'),
     ('one odometry hop p99 (baseline)', 'odometry_latency_ms.p99', '{:.2f} ms'),
     ('recorder zero-loss rate', 'recorder_msgs_per_s', '{:.0f} msg/s'),
 )

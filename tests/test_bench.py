@@ -21,6 +21,8 @@ REQUIRED += ['apso_ratio_to_qp', 'apso_gap.median', 'apso_gap.max', 'pso_gap.med
              'inprocess_realtime_factor', 'inprocess_realtime_factor_recording',
              'graph_wall_s', 'graph_realtime_factor', 'graph_to_inprocess_ratio',
              'latency_ms.p50', 'latency_ms.p99', 'odometry_latency_ms.p50',
+             'allocator_latency_ms.p50', 'allocator_latency_ms.p99',
+             'latency_busy2.allocator_latency_ms.p99', 'latency_busy2.busy_processes',
              'recorder_msgs_per_s', 'bag_writer_msgs_per_s', 'machine.cores',
              'machine.cpu_model', 'git_commit', 'targets']
 GAPS = ('apso_gap', 'pso_gap', 'improved_gap')  # >= 0 up to the QP tolerance; 0 is allowed
@@ -94,12 +96,12 @@ def test_bench_json_is_well_formed(quick_bench):
 
 def test_targets_are_judged_against_their_bounds():
     results = {'guidance_step_ms': {'apso': {'median': 0.9}, 'qp': {'median': 0.2}},
-               'inprocess_realtime_factor': 50.0, 'latency_ms': {'p99': 2.5}}
+               'inprocess_realtime_factor': 50.0, 'allocator_latency_ms': {'p99': 2.5}}
     got = {t['key']: t for t in evaluate_targets(results).values()}
     assert got['guidance_step_ms.apso.median']['status'] == 'met'
     assert got['guidance_step_ms.qp.median']['status'] == 'not met'
     assert got['inprocess_realtime_factor']['met']            # the bound itself is met
-    assert got['latency_ms.p99']['status'] == 'not met'
+    assert got['allocator_latency_ms.p99']['status'] == 'not met'
     missing = got['graph_realtime_factor']
     assert missing['value'] is None and missing['status'] == 'not met'
 

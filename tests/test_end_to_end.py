@@ -76,6 +76,24 @@ def test_graph_equals_in_process(graph_runs):
     assert diff <= 1e-9, diff
 
 
+def test_no_wall_clock_latency_under_sim_time(graph_runs):
+    """The allocator's ``latency`` status field is real time's: NaN in the lockstep graph and
+    in process, so both bags stay deterministic and equal."""
+    from mcap.reader import make_reader
+    from rclpy.serialization import deserialize_message
+    from std_msgs.msg import Float64MultiArray
+
+    from auv_msgs_py.conversions import status_from_msg
+
+    for label in ('graph_a', 'inproc'):
+        (mcap_file,) = (graph_runs[label][0] / 'bag').glob('*.mcap')
+        with open(mcap_file, 'rb') as f:
+            latency = [status_from_msg(deserialize_message(m.data, Float64MultiArray))['latency']
+                       for *_, m in make_reader(f).iter_messages(
+                           topics=['/auv/thrusters/status'])]
+        assert len(latency) >= 301 and all(np.isnan(x).all() for x in latency), label
+
+
 def test_every_topic_recorded_every_step(graph_runs, report):
     """Every step's odometry (301 distinct stamps) and every other topic at least once a
     step. A step the plant re-sent (lockstep: an answer missing within its wait, e.g. the

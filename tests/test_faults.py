@@ -269,7 +269,7 @@ def test_faults_on_the_realtime_graph(tmp_path, report):
     assert summary['odometry_lost_to_zero_s'] <= safe_within, summary
 
 
-def test_thruster_stuck_at_zero_is_reported(tmp_path):
+def test_thruster_stuck_at_zero_is_reported_with_the_allocators_latency(tmp_path):
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
 
@@ -285,7 +285,8 @@ def test_thruster_stuck_at_zero_is_reported(tmp_path):
             pub = node.create_publisher(cv.WrenchStamped, '/auv/wrench_cmd',
                                         qos_for('/auv/wrench_cmd'))
             node.create_subscription(cv.Float64MultiArray, '/auv/thrusters/status',
-                                     lambda m: got.append(cv.status_from_msg(m)),
+                                     lambda m: got.append((time.time_ns(),
+                                                           cv.status_from_msg(m))),
                                      qos_for('/auv/thrusters/status'))
             ex = SingleThreadedExecutor(context=ctx)
             ex.add_node(node)
@@ -298,11 +299,15 @@ def test_thruster_stuck_at_zero_is_reported(tmp_path):
             node.destroy_node()
     finally:
         stop(proc)
-    status = got[0]
+    received_ns, status = got[0]
     assert status['degraded'][0] == 1.0
     assert status['thrust'][2] == 0.0                        # the stuck one holds 0 N
     np.testing.assert_allclose(status['tau_achieved'][4], 10.0, atol=1e-9)  # yaw kept exact
     assert status['shortfall'][1] > 0.0                      # sway force sacrificed
+    # the allocator's own latency figure (real time): the wrench was stamped when sent, so
+    # its publication lies between that stamp and the status' arrival here
+    sent_s = status['stamp'][0]
+    assert 0.0 <= status['latency'][0] <= (received_ns * 1e-9 - sent_s) + 1e-6, status
 
 
 @pytest.mark.parametrize('node, package, exe, params, text', [

@@ -26,8 +26,13 @@ Measured (keys of ``OUT/bench.json``; times are wall clock, ``time.perf_counter`
   in a child process, the odometry's QoS); ``graph_step_ms`` = graph wall / steps,
   ``graph_floor_ms`` = ``LOCKSTEP_HOPS`` (4: odometry -> guidance -> velocity controller ->
   allocator -> plant) x the median hop, ``graph_floor_ratio`` = their ratio (target <= 1.3).
-* ``latency_ms``: real-time graph, odometry stamp -> arrival of the setpoint with that stamp at
-  a subscriber in this process; baseline the odometry's own arrival (one hop).
+* ``allocator_latency_ms``: real-time graph (nodes of the control path at ``SCHED_FIFO``, as the
+  launcher runs them), odometry stamp -> the allocator's publication of the setpoints that
+  answer it, as the allocator measures it (``latency`` of ``/auv/thrusters/status``);
+  ``latency_ms``: the same setpoints' arrival at a subscriber in this process; baseline the
+  odometry's own arrival (one hop, ``odometry_latency_ms``). ``latency_busy2``: all of it
+  again with two processes spinning ``while True: pass``. ``realtime_priority_granted``:
+  every control-path node logged its ``SCHED_FIFO`` scheduling.
 * ``recorder_msgs_per_s``: highest rate at which the recorder node wrote all N setpoints sent
   from this process (its bag's ``metadata.yaml``); baseline the in-process ``BagWriter``.
 
@@ -73,6 +78,10 @@ from auv_msgs_py.install_paths import repo_root
 
 __all__ = ['run_benchmarks', 'machine_info', 'main']
 
+#: Processes spinning on the CPU during the second real-time latency run (issue 16: 'idle and
+#: with two busy processes').
+BUSY = 2
+
 
 def machine_info() -> dict[str, Any]:
     """Cores, CPU model (``/proc/cpuinfo``), Python and numpy versions, load average."""
@@ -106,6 +115,8 @@ def run_benchmarks(cfg: BenchConfig, out: pathlib.Path, domain_id: int,
         results.update(graph_floor(results, cfg))
         log('[bench] real-time latency ...')
         results.update(bench_latency(cfg, out, bench, domain_id))
+        log(f'[bench] real-time latency, {BUSY} busy processes ...')
+        results[f'latency_busy{BUSY}'] = bench_latency(cfg, out, bench, domain_id, busy=BUSY)
         log('[bench] recorder throughput ...')
         results.update(bench_recorder(cfg, out, bench, domain_id))
     finally:

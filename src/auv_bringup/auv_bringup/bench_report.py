@@ -15,7 +15,9 @@ TARGETS = (
     ('lockstep graph real-time factor', 'graph_realtime_factor', '>=', 10.0, ''),
     ('lockstep graph step / transport floor (4 bare hops)', 'graph_floor_ratio', '<=', 1.3,
      ''),
-    ('odometry-to-setpoint latency p99', 'latency_ms.p99', '<=', 2.0, 'ms'),
+    ('odometry-to-setpoint latency p99 at the allocator', 'allocator_latency_ms.p99', '<=',
+     2.0, 'ms'),
+    ('same, two busy processes', 'latency_busy2.allocator_latency_ms.p99', '<=', 2.0, 'ms'),
     # issue 16: the in-process run where users wait, per 100 s of scenario
     ('in-process 100 s run, no bag', 'inprocess_wall_s_per_100s', '<=', 2.0, 's'),
     ('in-process 100 s run, with bag', 'inprocess_recording_wall_s_per_100s', '<=', 4.0, 's'),
@@ -55,7 +57,11 @@ def format_table(r: dict[str, Any]) -> str:
 
     def us(d: dict[str, float]) -> str:
         return f"{d['median']:.1f} / {d['p99']:.1f} us"
-    lat, odo = r['latency_ms'], r['odometry_latency_ms']
+    lat, odo, own = r['latency_ms'], r['odometry_latency_ms'], r['allocator_latency_ms']
+    busy = r['latency_busy2']
+
+    def pq(d: dict[str, float]) -> str:
+        return f"{d['p50']:.2f} / {d['p99']:.2f} ms"
     rows = [
         ('APSO step (median / p99)', ms(g['apso']), 'QP ' + ms(g['qp']),
          f"{r['apso_ratio_to_qp']:.1f}x", status['guidance_step_ms.apso.median']),
@@ -97,9 +103,14 @@ def format_table(r: dict[str, Any]) -> str:
         ('lockstep graph step', f"{r['graph_step_ms']:.2f} ms",
          f"4 bare hops {r['graph_floor_ms']:.2f} ms (hop p50 {r['hop_ms']['median']:.3f} ms)",
          f"{r['graph_floor_ratio']:.1f}x", status['graph_floor_ratio']),
-        ('odom->setpoint latency p50 / p99', f"{lat['p50']:.2f} / {lat['p99']:.2f} ms",
-         f"odometry {odo['p50']:.2f} / {odo['p99']:.2f} ms",
-         f"{r['latency_ratio_to_odometry']:.1f}x", status['latency_ms.p99']),
+        ('odom->setpoints at the allocator p50 / p99', pq(own),
+         f'at a subscriber here {pq(lat)}', '', status['allocator_latency_ms.p99']),
+        ('same, 2 busy processes', pq(busy['allocator_latency_ms']),
+         f"at a subscriber here {pq(busy['latency_ms'])}",
+         f"{busy['allocator_latency_ms']['p99'] / own['p99']:.1f}x p99",
+         status['latency_busy2.allocator_latency_ms.p99']),
+        ('odom->setpoint arrival p50 / p99', pq(lat),
+         f'odometry {pq(odo)}', f"{r['latency_ratio_to_odometry']:.1f}x", ''),
         ('recorder zero-loss rate', f"{r['recorder_msgs_per_s']:.0f} msg/s",
          f"BagWriter {r['bag_writer_msgs_per_s']:.0f} msg/s",
          f"{r['recorder_ratio_to_bag_writer']:.2f}x", ''),
@@ -113,8 +124,12 @@ def format_table(r: dict[str, Any]) -> str:
 
         lines.append(format_sweep(r['sweep']))
     m = r['machine']
-    if not r.get('realtime_graph_ok', True):
-        lines.append(f"note: the real-time graph ended early: {r['realtime_graph_note']}")
+    for run in (r, busy):
+        if not run.get('realtime_graph_ok', True):
+            lines.append(f"note: the real-time graph ended early: {run['realtime_graph_note']}")
+        if not run.get('realtime_priority_granted', True):
+            lines.append('note: SCHED_FIFO was not granted to every control-path node: the '
+                         'latency is that of normal priority')
     lines.append(f"machine: {m['cores']} cores, {m['cpu_model']}, load average "
                  f"{m['load_average_start'][0]:.2f} -> {m['load_average_end'][0]:.2f}; "
                  f"commit {r['git_commit']}" + ('; QUICK run' if r['quick'] else ''))

@@ -35,8 +35,9 @@ __all__ = ['scenario_params', 'bench_inprocess', 'lockstep_span', 'bench_graph',
 LOCKSTEP_HOPS = 4
 
 # Topic names from the contract table (a rename there fails here, at import).
-SETPOINT, ODOMETRY, RECORDER_READY = (TOPICS[n].name for n in (
-    '/auv/thrusters/setpoint', '/auv/odometry', '/auv/recorder/ready'))
+SETPOINT, ODOMETRY, RECORDER_READY, THRUSTER_STATUS = (TOPICS[n].name for n in (
+    '/auv/thrusters/setpoint', '/auv/odometry', '/auv/recorder/ready',
+    '/auv/thrusters/status'))
 
 
 def scenario_params(cfg: BenchConfig, duration: float, mode: str) -> dict[str, dict]:
@@ -203,16 +204,38 @@ def graph_floor(results: dict[str, Any], cfg: BenchConfig) -> dict[str, Any]:
             'graph_floor_ratio': step_ms / floor_ms}
 
 
+def _busy_processes(n: int) -> list[subprocess.Popen]:
+    """``n`` processes spinning ``while True: pass`` (the load of issue 15 / 16)."""
+    return [subprocess.Popen([sys.executable, '-c', 'while True: pass'],
+                             start_new_session=True) for _ in range(n)]
+
+
+def _percentiles(values_ms: np.ndarray) -> dict[str, float]:
+    return {'p50': float(np.percentile(values_ms, 50)),
+            'p99': float(np.percentile(values_ms, 99)), 'max': float(values_ms.max()),
+            'n': int(values_ms.size)}
+
+
 def bench_latency(cfg: BenchConfig, out: pathlib.Path, bench: BenchNode,
-                  domain_id: int) -> dict[str, Any]:
-    """Real-time graph: stamp -> arrival here of the setpoints (and of the odometry)."""
+                  domain_id: int, busy: int = 0) -> dict[str, Any]:
+    """Real-time graph: odometry stamp -> setpoints published by the allocator.
+
+    ``allocator_latency_ms`` is the allocator's own figure (the ``latency`` field of
+    ``/auv/thrusters/status``: ROS time at its publication of the setpoints minus their
+    stamp), so this process's subscriber is out of it; ``latency_ms`` is the arrival of the
+    setpoints here and ``odometry_latency_ms`` that of the odometry (one hop, the baseline).
+    With ``busy`` > 0 that many processes spin on the CPU meanwhile (stopped by PID after).
+    """
     from nav_msgs.msg import Odometry
     from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
 
-    from auv_bringup.launcher import launch_graph
+    from auv_bringup.launcher import launch_graph, REALTIME_NODES
+    from auv_msgs_py.conversions import status_from_msg
     from auv_msgs_py.qos import qos_for
 
     arrivals: dict[str, list[tuple[int, int]]] = {SETPOINT: [], ODOMETRY: []}
+    at_allocator: list[tuple[int, float]] = []          # (stamp [ns], latency [s])
 
     def recorder(name: str):
         def on_message(msg) -> None:
@@ -220,21 +243,34 @@ def bench_latency(cfg: BenchConfig, out: pathlib.Path, bench: BenchNode,
             arrivals[name].append((msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec,
                                    now))
         return on_message
+
+    def on_status(msg) -> None:
+        fields = status_from_msg(msg)
+        if 'latency' in fields and math.isfinite(fields['latency'][0]):
+            at_allocator.append((int(round(fields['stamp'][0] * 1e9)),
+                                 float(fields['latency'][0])))
     subs = [bench.node.create_subscription(JointState, SETPOINT, recorder(SETPOINT),
                                            qos_for(SETPOINT)),
             bench.node.create_subscription(Odometry, ODOMETRY, recorder(ODOMETRY),
-                                           qos_for(ODOMETRY))]
+                                           qos_for(ODOMETRY)),
+            bench.node.create_subscription(Float64MultiArray, THRUSTER_STATUS, on_status,
+                                           qos_for(THRUSTER_STATUS))]
     startup = 3.0 if cfg.quick else 5.0     # the plant runs from its start, the chain later
+    load = _busy_processes(busy)
+    run_dir = out / ('realtime' if busy == 0 else f'realtime_busy{busy}')
     try:
         res = launch_graph(scenario_params(cfg, cfg.latency_s + startup, 'realtime'),
-                           out / 'realtime', mode='realtime', domain_id=domain_id,
+                           run_dir, mode='realtime', domain_id=domain_id,
                            timeout=60.0 + cfg.latency_s)
     finally:
+        for proc in load:
+            proc.kill()
+            proc.wait()
         time.sleep(0.2)
         for sub in subs:
             bench.node.destroy_subscription(sub)
-    fatal = [ln for ln in pathlib.Path(res.logs['plant']).read_text(errors='replace')
-             .splitlines() if '[FATAL]' in ln]
+    plant_log = pathlib.Path(res.logs['plant']).read_text(errors='replace')
+    fatal = [ln for ln in plant_log.splitlines() if '[FATAL]' in ln]
     note = 'ok' if res.ok else f'{res.message}; ' + (fatal[0] if fatal else 'see the logs')
     odom = np.array(arrivals[ODOMETRY], dtype=np.int64).reshape(-1, 2)
     setp = np.array(arrivals[SETPOINT], dtype=np.int64).reshape(-1, 2)
@@ -242,16 +278,24 @@ def bench_latency(cfg: BenchConfig, out: pathlib.Path, bench: BenchNode,
     setp = setp[np.isin(setp[:, 0], odom[:, 0])]
     if setp.shape[0] < 10:
         raise RuntimeError(f'{SETPOINT}: only {setp.shape[0]} answers to odometry arrived '
-                           f'(real-time graph: {note}); logs in {out / "realtime"}')
+                           f'(real-time graph: {note}); logs in {run_dir}')
     first = setp[0, 0] + 500_000_000          # skip the first 0.5 s of the chain
     # a run that ends early (e.g. the plant stops on its pitch guard) still measured latency
     result: dict[str, Any] = {'latency_window_s': (odom[-1, 0] - first) * 1e-9,
-                              'realtime_graph_ok': res.ok, 'realtime_graph_note': note}
+                              'realtime_graph_ok': res.ok, 'realtime_graph_note': note,
+                              'realtime_priority_granted': all(
+                                  'scheduling: SCHED_FIFO priority' in pathlib.Path(
+                                      res.logs[name]).read_text(errors='replace')
+                                  for name in REALTIME_NODES if name in res.logs)}
     for key, pairs in (('latency_ms', setp), ('odometry_latency_ms', odom)):
-        lat = np.diff(pairs[pairs[:, 0] >= first], axis=1)[:, 0] * 1e-6
-        result[key] = {'p50': float(np.percentile(lat, 50)),
-                       'p99': float(np.percentile(lat, 99)), 'max': float(lat.max()),
-                       'n': int(lat.size)}
+        result[key] = _percentiles(np.diff(pairs[pairs[:, 0] >= first], axis=1)[:, 0] * 1e-6)
+    own = np.array([lat for stamp, lat in at_allocator if stamp >= first]) * 1e3
+    if own.size < 10:
+        raise RuntimeError(f'{THRUSTER_STATUS}: only {own.size} latency figures of the '
+                           f'allocator arrived (real-time graph: {note}); logs in {run_dir}')
+    result['allocator_latency_ms'] = _percentiles(own)
+    if busy:
+        result['busy_processes'] = busy
     result['latency_ratio_to_odometry'] = (result['latency_ms']['p50']
                                            / result['odometry_latency_ms']['p50'])
     return result

@@ -7,7 +7,9 @@ Publishes
     ``surge, sway_fwd, sway_aft, heave_fwd, heave_aft``, ``effort`` [N]), one message per
     wrench, with the wrench's stamp;
     ``/auv/thrusters/status`` (labelled ``Float64MultiArray``: stamp, achieved wrench,
-    shortfall, saturation flags, scale, armed, stale, degraded);
+    shortfall, saturation flags, scale, armed, stale, degraded, and ``latency`` [s]: ROS time
+    at the setpoints' publication minus the stamp of the odometry sample they answer, in real
+    time; NaN under sim time and for a safe output);
     ``/auv/armed`` (``std_msgs/Bool``, latched).
 Service
     ``~/arm`` (``std_srvs/SetBool``): thrust stays zero until armed (refused while inactive).
@@ -29,6 +31,8 @@ acknowledged by the subscribers, before the node exits (not under sim time).
 """
 
 from __future__ import annotations
+
+import math
 
 from geometry_msgs.msg import WrenchStamped
 import numpy as np
@@ -91,6 +95,8 @@ class AllocatorNode(ManagedNode):
             self.diag.health.inputs['wrench'].set_timeout(cfg['wrench_timeout'])
         self.diag_saturated = Series()                  # 1 per allocation saturating a thruster
         self.diag_saturations = np.zeros(5, dtype=int)  # allocations saturating each thruster
+        self.diag_latency = Series()                    # [s] odometry stamp -> setpoints sent
+        self.sim_time = bool(self.get_parameter('use_sim_time').value)
         self.publish_armed()
         self.get_logger().info(f"allocator configured: saturation={cfg['saturation']} "
                                f'vehicle={path}')
@@ -169,9 +175,14 @@ class AllocatorNode(ManagedNode):
         self.publish(ns, thrust, result)
 
     def publish(self, ns: int, thrust: np.ndarray, result) -> None:
-        self.pub_setpoint.publish(cv.thrust_to_msg(ns, thrust, THRUSTER_NAMES))
+        setpoint = cv.thrust_to_msg(ns, thrust, THRUSTER_NAMES)
+        latency = math.nan              # what the chain cost this sample, up to this publish
+        if result is not None and not self.sim_time:
+            latency = (self.get_clock().now().nanoseconds - ns) * 1e-9
+            self.diag_latency.add(latency)
+        self.pub_setpoint.publish(setpoint)
         self.pub_status.publish(cv.status_to_msg(status_fields(
-            ns, thrust, result, self.allocator, self.armed, self.wrench_watch.stale)))
+            ns, thrust, result, self.allocator, self.armed, self.wrench_watch.stale, latency)))
 
     def publish_zero(self, now_ns: int) -> None:
         """The safe output: zero thrust stamped ``now_ns``, status ``stale``."""
@@ -186,10 +197,14 @@ class AllocatorNode(ManagedNode):
         problems = [] if self.armed else [(WARN, 'not armed: thrust held at zero')]
         if not all(self.allocator.config.enabled):
             problems.append((WARN, 'degraded: a thruster is disabled'))
+        latency = self.diag_latency.take()     # real time only: none under sim time
+        timing = {} if self.sim_time else {'latency mean [ms]': latency['mean'] * 1e3,
+                                           'latency max [ms]': latency['max'] * 1e3}
         return {'values': {
             'armed': self.armed, 'safe output (stale)': self.wrench_watch.stale,
             'saturation': self.cfg['saturation'], 'allocations': self.diag_saturated.total,
             'saturated share': period['mean'],
+            **timing,
             **{f'saturations {name}': int(n)
                for name, n in zip(THRUSTER_NAMES, self.diag_saturations, strict=True)}},
             'thresholds': [Threshold('saturated share', warn=SATURATION_WARN_SHARE,

@@ -6,6 +6,7 @@ Pure (no rclpy): the node declares :data:`PARAMS`; the in-process runner uses th
 from __future__ import annotations
 
 from collections.abc import Mapping
+import math
 from typing import Any
 
 import numpy as np
@@ -53,10 +54,15 @@ def allocator_from_params(cfg: Mapping[str, Any],
 
 
 def status_fields(ns: int, thrust: np.ndarray, result: AllocationResult | None,
-                  allocator: ThrustAllocator, armed: bool, stale: bool) -> dict[str, Any]:
+                  allocator: ThrustAllocator, armed: bool, stale: bool,
+                  latency: float = math.nan) -> dict[str, Any]:
     """Labelled fields of ``/auv/thrusters/status`` for the thrusts sent at ``ns`` [ns].
 
     ``result`` is None when the thrusts are a safe output (zero) rather than an allocation.
+    ``latency`` [s]: ROS time at the publication of these setpoints minus ``ns`` (the stamp
+    of the odometry sample they answer), measured by the allocator in real time; NaN under
+    simulated time (a lockstep or in-process run has no wall-clock latency) and for a safe
+    output.
     """
     nan5 = np.full(5, np.nan)
     return {
@@ -70,4 +76,5 @@ def status_fields(ns: int, thrust: np.ndarray, result: AllocationResult | None,
         'armed': float(armed),
         'stale': float(stale),
         'degraded': float(not all(allocator.config.enabled)),
+        'latency': latency,
     }

@@ -172,6 +172,13 @@ def _stack(rows: list[dict], key: str) -> NDArray:
     values = [r.get(key) for r in rows]
     if any(isinstance(v, str) for v in values):
         return np.array(values, dtype=object)
+    if not any(v is None for v in values):
+        try:                    # the usual case, every message with the same field size
+            out = np.array(values, dtype=float).reshape(len(rows), -1)
+        except ValueError:      # ragged: sizes differ, filled row by row below
+            pass
+        else:
+            return out[:, 0] if out.shape[1] == 1 else out
     size = max(np.size(v) for v in values if v is not None)
     out = np.full((len(rows), size), np.nan)
     for i, v in enumerate(values):

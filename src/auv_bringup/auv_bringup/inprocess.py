@@ -18,7 +18,10 @@ Every message the graph would publish, ``/clock`` included, is written to a rosb
 (log time = stamp; the manifest and the latched armed flag at 0, as the lockstep recorder
 logs them before the first tick), with the QoS the graph's publishers offer, serialized by
 :func:`auv_bringup.bag_writer.cdr_bytes` (canonical CDR: the bags are byte-reproducible),
-so the offline analysis is the same for both modes.
+so the offline analysis is the same for both modes. With ``trace=True`` the same messages
+are kept in memory instead, as the bag reader would decode them
+(:class:`auv_bringup.run_trace.RunTrace`, equal to the bag read back, tested bit for bit):
+what a sweep point analyses when it keeps no bag.
 """
 
 from __future__ import annotations
@@ -33,7 +36,9 @@ import numpy as np
 from numpy.typing import NDArray
 from std_msgs.msg import Bool, String
 
+from auv_bringup.bag_io import BagContents
 from auv_bringup.bag_writer import BagWriter
+from auv_bringup.run_trace import RunTrace
 from auv_dynamics.disturbance import make_disturbance
 from auv_dynamics.disturbance_config import PARAMS as DIST_PARAMS
 from auv_dynamics.disturbance_config import spec_from_params
@@ -90,11 +95,13 @@ class InProcessRun:
     eta: np.ndarray
     nu: np.ndarray
     lost: str = ''
+    trace: BagContents | None = None    # the recorded topics, with ``trace=True``
 
 
 def run_inprocess(params: dict[str, dict[str, Any]], bag: str | pathlib.Path | None,
                   manifest: str | None = None,
-                  progress: Callable[[float], None] | None = None) -> InProcessRun:
+                  progress: Callable[[float], None] | None = None,
+                  trace: bool = False) -> InProcessRun:
     """Run the cascade for ``params`` (per node, as :func:`scenario.node_parameters` gives).
 
     Parameters
@@ -108,6 +115,9 @@ def run_inprocess(params: dict[str, dict[str, Any]], bag: str | pathlib.Path | N
         JSON text written as ``/auv/run_manifest``.
     progress : callable, optional
         Called with the fraction done (0..1) every simulated second.
+    trace : bool
+        Keep what the bag would hold in memory (``InProcessRun.trace``), with or without a
+        bag.
     """
     plant_cfg = with_defaults(PLANT_PARAMS, params['plant'])
     vehicle_file = plant_cfg['vehicle_file'] or default_config_path('auv_dynamics',
@@ -130,6 +140,7 @@ def run_inprocess(params: dict[str, dict[str, Any]], bag: str | pathlib.Path | N
     dt_ns = int(round(plant_cfg['dt'] * 1e9))
     steps = int(round(plant_cfg['duration'] / plant_cfg['dt']))
     writer = None if bag is None else BagWriter(bag)
+    memory = RunTrace() if trace else None
     if writer is not None:
         for name in RECORDED_TOPICS:
             if name != DIAGNOSTICS:     # no nodes: no node health
@@ -137,25 +148,34 @@ def run_inprocess(params: dict[str, dict[str, Any]], bag: str | pathlib.Path | N
         if manifest is not None:
             writer.write_message(MANIFEST, 0, String(data=manifest))
         writer.write_message(ARMED, 0, Bool(data=armed))
+    if memory is not None:
+        if manifest is not None:
+            memory.add_text(MANIFEST, 0, manifest)
+        memory.add_text(ARMED, 0)
 
     def record(topic: str, ns: int, make: Callable[..., Any], *args: Any) -> None:
-        """Write ``make(*args)`` to the bag; nothing is built when not recording."""
+        """Write ``make(*args)`` to the bag (and its numbers to the trace); nothing is built
+        when not recording."""
         if writer is not None:
             writer.write_message(topic, ns, make(*args))
+        if memory is not None:
+            memory.add(topic, ns, make, *args)
 
     # node-level status fields the guidance and velocity nodes add (mode, the roll their
     # projection dropped: none here, the plant has no roll), so both modes' bags agree
     roll = RollMonitor().fields()
 
-    def guidance_status(status: dict) -> Any:
-        return cv.status_to_msg({**status, 'mode': float(MODES.index(guidance.mode)), **roll})
+    def guidance_status(status: dict) -> dict:
+        return {**status, 'mode': float(MODES.index(guidance.mode)), **roll}
 
-    def velocity_status(status: dict) -> Any:
-        return cv.status_to_msg({**status, **roll})
+    def velocity_status(status: dict) -> dict:
+        return {**status, **roll}
 
     def thruster_status(ns: int, thrust: NDArray[np.float64],
-                        result: AllocationResult | None) -> Any:
-        return cv.status_to_msg(status_fields(ns, thrust, result, allocator, armed, False))
+                        result: AllocationResult | None) -> dict:
+        return status_fields(ns, thrust, result, allocator, armed, False)
+
+    recording = writer is not None or memory is not None
 
     t_log, eta_log, nu_log = [], [], []
     lost = ''
@@ -181,14 +201,18 @@ def run_inprocess(params: dict[str, dict[str, Any]], bag: str | pathlib.Path | N
             record(CMD_VEL, ns, cv.twist_to_msg, ns, out.v_cmd)
             record(REFERENCE, ns, cv.odometry_to_msg, ns, out.eta_ref,
                    out.eta_dot_ref, WORLD_FRAME, 'reference')
-            record(GUIDANCE_STATUS, ns, guidance_status, out.status)
+            if recording:
+                record(GUIDANCE_STATUS, ns, cv.status_to_msg, guidance_status(out.status))
             tau, vstatus = velocity.update(ns, eta, nu, out.v_cmd)
             record(WRENCH_CMD, ns, cv.wrench_to_msg, ns, tau)
-            record(VELOCITY_STATUS, ns, velocity_status, vstatus)
+            if recording:
+                record(VELOCITY_STATUS, ns, cv.status_to_msg, velocity_status(vstatus))
             result = allocator.allocate(tau)
             thrust = result.thrust if armed else np.zeros(5)
             record(SETPOINT, ns, cv.thrust_to_msg, ns, thrust)
-            record(THRUSTER_STATUS, ns, thruster_status, ns, thrust, result)
+            if recording:
+                record(THRUSTER_STATUS, ns, cv.status_to_msg,
+                       thruster_status(ns, thrust, result))
             if n == steps:       # the graph answers the last state too; the plant stops
                 break
             try:
@@ -206,4 +230,5 @@ def run_inprocess(params: dict[str, dict[str, Any]], bag: str | pathlib.Path | N
         progress(1.0)
     return InProcessRun(None if bag is None else pathlib.Path(bag), steps,
                         time.perf_counter() - wall0, np.array(t_log), np.array(eta_log),
-                        np.array(nu_log), lost)
+                        np.array(nu_log), lost,
+                        None if memory is None else memory.contents())

@@ -123,22 +123,27 @@ class _Progress:
 def run_one(scenario: Scenario, controller: Controller, mode: str, out: pathlib.Path,
             figures: bool = True, progress: bool = True, domain_id: int | None = None,
             overrides: dict[str, dict[str, Any]] | None = None, mae_from: float = 20.0,
-            namespace: str | None = None, clock_topic: str = '/clock') -> dict[str, Any]:
+            namespace: str | None = None, clock_topic: str = '/clock',
+            bag: bool = True) -> dict[str, Any]:
     """Run, record, analyse; returns the metrics dict (also written to ``metrics.json``).
 
     ``overrides`` (``{node: {parameter: value}}``) is laid over the scenario's node
     parameters (sweeps and tuning vary gains this way); ``mae_from`` starts the error window
     [s] (``mae_after_20s`` holds the MAE of that window). ``namespace`` / ``clock_topic``:
-    see :func:`auv_bringup.launcher.graph_plan` (graph modes).
+    see :func:`auv_bringup.launcher.graph_plan` (graph modes). ``bag=False`` (in process
+    only): no bag; the run's topics are analysed from memory
+    (:class:`auv_bringup.run_trace.RunTrace`, the same numbers as the bag read back).
     """
     from auv_bringup.analysis import compute_metrics
-    from auv_bringup.run_alignment import load_run
+    from auv_bringup.run_alignment import load_run, RunData
 
     if mode not in MODES:
         raise ConfigError(f'mode: expected one of {MODES}, got {mode!r}')
     if mode == 'inprocess' and (namespace not in (None, '/auv') or clock_topic != '/clock'):
         raise ConfigError('namespace / clock topic: only graph modes run in a namespace '
                           '(the in-process bag uses the default names /auv/...)')
+    if not bag and mode != 'inprocess':
+        raise ConfigError(f'bag=False: only the in-process mode runs without a bag, not {mode}')
     if namespace is not None:
         from auv_msgs_py.contract import check_namespace
 
@@ -156,12 +161,14 @@ def run_one(scenario: Scenario, controller: Controller, mode: str, out: pathlib.
     wall0 = time.monotonic()
     lost = ''
     interrupted = False
+    trace = None
     if mode == 'inprocess':
         from auv_bringup.inprocess import run_inprocess
 
         try:
-            lost = run_inprocess(params, out / 'bag', json.dumps(man, default=str),
-                                 progress=bar).lost
+            done = run_inprocess(params, out / 'bag' if bag else None,
+                                 json.dumps(man, default=str), progress=bar, trace=not bag)
+            lost, trace = done.lost, done.trace
         except KeyboardInterrupt:                # the bag was closed by run_inprocess
             interrupted = True
     else:
@@ -184,8 +191,10 @@ def run_one(scenario: Scenario, controller: Controller, mode: str, out: pathlib.
     wall = time.monotonic() - wall0
     if interrupted and bar.tty:
         print(file=sys.stderr)                   # end the progress line
+    if not bag and trace is None:                # interrupted: nothing kept in memory
+        raise RunInterrupted(out, None, 'nothing to analyse (no bag, run interrupted)')
     try:
-        run = load_run(out / 'bag')
+        run = RunData.from_bag(trace) if trace is not None else load_run(out / 'bag')
     except Exception as exc:
         if not interrupted:
             raise
@@ -193,7 +202,8 @@ def run_one(scenario: Scenario, controller: Controller, mode: str, out: pathlib.
     metrics = compute_metrics(run, mae_from=mae_from)
     record = {'scenario': scenario.name, 'controller': controller.name, 'mode': mode,
               'seed': scenario.seed, 'duration_s': scenario.duration, 'wall_s': wall,
-              'bag': 'bag', 'mae_after_20s': metrics['mae'], 'metrics': metrics,
+              'bag': 'bag' if bag else None, 'mae_after_20s': metrics['mae'],
+              'metrics': metrics,
               'lost_control': lost or None, 'git_commit': man['git_commit']}
     if interrupted:
         record['interrupted'] = True

@@ -1,8 +1,11 @@
 """One run of a sweep, on whichever process runs it: :func:`run_point` -> one table row.
 
 Each point goes through :func:`auv_bringup.run.run_one` in ``inprocess`` mode, the code path
-of ``make run MODE=inprocess``: the bag is written to a scratch folder, analysed into
-``metrics.json`` as usual and then deleted (kept under ``bags/<key>/`` with ``bags=True``).
+of ``make run MODE=inprocess``, into a scratch folder: without ``bags`` the run's topics are
+analysed from memory (``run_one(bag=False)``: :class:`auv_bringup.run_trace.RunTrace`, the
+numbers the bag would hold, so the same metrics at about a fifth of the cost); with a
+``bags_dir`` the bag is written and analysed as by ``make run``, and kept under
+``<bags_dir>/<key>/``.
 Nothing escapes: an exception becomes a row with ``status = 'error'`` and the message, a
 lost simulation a row with ``status = 'lost_control'`` and the metrics up to that point.
 
@@ -88,7 +91,8 @@ def run_point(point: RunPoint, bags_dir: str | None = None) -> dict[str, Any]:
                                                         point.seed, dict(point.settings))
         row['duration_s'] = scenario.duration
         record = run_one(scenario, controller, 'inprocess', scratch / 'run', figures=False,
-                         progress=False, overrides=overrides, mae_from=point.mae_from)
+                         progress=False, overrides=overrides, mae_from=point.mae_from,
+                         bag=bags_dir is not None)
         row['git_commit'] = record['git_commit']
         row.update(flatten_metrics(record['metrics']))
         row['lost_control'] = record.get('lost_control')

@@ -47,6 +47,12 @@ FIGURES = (
     ('odometry -> setpoint arrival at a subscriber, p99', 'latency_ms.p99', '{:.2f} ms'),
     ('one odometry hop p99 (baseline)', 'odometry_latency_ms.p99', '{:.2f} ms'),
     ('recorder zero-loss rate', 'recorder_msgs_per_s', '{:.0f} msg/s'),
+    ('sweep throughput, 1 Dask worker (8 runs of 20 s)', 'sweep.runs_per_min_1w',
+     '{:.1f} runs/min'),
+    ('sweep throughput, 2 Dask workers', 'sweep.runs_per_min_2w', '{:.1f} runs/min'),
+    ('sweep throughput, multiprocessing pool of 2 (baseline)', 'sweep.pool_runs_per_min_2w',
+     '{:.1f} runs/min'),
+    ('Dask overhead per run against the pool', 'sweep.dask_overhead_s_per_run', '{:.3f} s'),
 )
 
 

@@ -26,6 +26,7 @@ REQUIRED += ['apso_ratio_to_qp', 'apso_gap.median', 'apso_gap.max', 'pso_gap.med
              'recorder_msgs_per_s', 'bag_writer_msgs_per_s', 'machine.cores',
              'machine.cpu_model', 'git_commit', 'targets']
 GAPS = ('apso_gap', 'pso_gap', 'improved_gap')  # >= 0 up to the QP tolerance; 0 is allowed
+NOT_IN_QUICK = {'sweep speed-up, 2 Dask workers / 1'}   # targets a --quick run leaves out
 
 
 def _get(data, path):
@@ -33,6 +34,13 @@ def _get(data, path):
         assert isinstance(data, dict) and part in data, f'bench.json: {path} missing'
         data = data[part]
     return data
+
+
+def _verdict(target):
+    """The status a target must carry: its judgement, or 'not measured' without a value."""
+    if target['value'] is None:
+        return 'not measured'
+    return 'met' if target['met'] else 'not met'
 
 
 def _numbers(data, path=''):
@@ -65,7 +73,7 @@ def test_quick_bench_runs_and_prints_the_table(quick_bench):
     data = json.loads((out / 'bench.json').read_text())
     assert set(data['targets']) == {t[0] for t in TARGETS}
     for verdict in data['targets'].values():   # the printed verdict is the computed one
-        assert verdict['status'] == ('met' if verdict['met'] else 'not met')
+        assert verdict['status'] == _verdict(verdict)
         assert f"{verdict['target']}: {verdict['status']}" in done.stdout
 
 
@@ -89,8 +97,11 @@ def test_bench_json_is_well_formed(quick_bench):
     assert checked > 40
     assert set(data['targets']) == {t[0] for t in TARGETS}
     for name, target in data['targets'].items():
-        assert target['status'] == ('met' if target['met'] else 'not met'), name
-        assert target['value'] == pytest.approx(_get(data, target['key']))
+        assert target['status'] == _verdict(target), name
+        if name in NOT_IN_QUICK:                  # the sweep engine is not run by --quick
+            assert target['value'] is None and 'sweep' not in data, name
+        else:
+            assert target['value'] == pytest.approx(_get(data, target['key']))
     assert data['latency_ms']['n'] >= 10 and data['recorder_ladder']
 
 
@@ -103,7 +114,11 @@ def test_targets_are_judged_against_their_bounds():
     assert got['inprocess_realtime_factor']['met']            # the bound itself is met
     assert got['allocator_latency_ms.p99']['status'] == 'not met'
     missing = got['graph_realtime_factor']
-    assert missing['value'] is None and missing['status'] == 'not met'
+    assert missing['value'] is None and not missing['met']
+    assert missing['status'] == 'not measured'
+    assert got['sweep.speedup_2w']['status'] == 'not measured'
+    swept = evaluate_targets({'sweep': {'speedup_2w': 1.79}})['sweep speed-up, 2 Dask workers / 1']
+    assert swept['status'] == 'not met' and swept['target'] == '>= 1.8'
 
 
 def test_lockstep_span_reads_the_plant_log(tmp_path):

@@ -5,9 +5,12 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ['TARGETS', 'evaluate_targets', 'format_table']
+__all__ = ['SPEEDUP_TARGET', 'TARGETS', 'evaluate_targets', 'format_table']
 
-#: Targets of issue 7: (name, JSON path, comparison, bound, unit).
+#: Issue 13's target for a sweep on 2 Dask workers against 1 on this 2-core machine.
+SPEEDUP_TARGET = 1.8
+
+#: Targets of issues 7, 13 and 16: (name, JSON path, comparison, bound, unit).
 TARGETS = (
     ('APSO 100 x 50 step, median', 'guidance_step_ms.apso.median', '<=', 1.0, 'ms'),
     ('exact QP step, median', 'guidance_step_ms.qp.median', '<=', 0.1, 'ms'),
@@ -24,6 +27,8 @@ TARGETS = (
     ('PSO 100 x 50 step, median', 'guidance_step_ms.pso.median', '<=', 1.0, 'ms'),
     ('improved profile gap to QP, median (warm-started sequence)',
      'improved_gap_sequence.median', '<=', 1e-4, ''),
+    # issue 13: sweep throughput on this 2-core machine, 2 Dask workers against 1
+    ('sweep speed-up, 2 Dask workers / 1', 'sweep.speedup_2w', '>=', SPEEDUP_TARGET, ''),
 )
 
 
@@ -42,8 +47,9 @@ def evaluate_targets(results: dict[str, Any]) -> dict[str, dict[str, Any]]:
     for name, path, op, bound, unit in TARGETS:
         value = _lookup(results, path)
         met = value is not None and (value <= bound if op == '<=' else value >= bound)
+        verdict = 'not measured' if value is None else 'met' if met else 'not met'
         out[name] = {'key': path, 'value': value, 'target': f'{op} {bound:g} {unit}'.strip(),
-                     'met': met, 'status': 'met' if met else 'not met'}
+                     'met': met, 'status': verdict}
     return out
 
 
@@ -69,9 +75,9 @@ def format_table(r: dict[str, Any]) -> str:
          status['guidance_step_ms.pso.median']),
         ('APSO step vs its random draw', ms(g['apso']), 'draw ' + ms(r['swarm_draw_ms']),
          f"{r['apso_ratio_to_draw']:.1f}x", ''),
-        ('APSO floor: draw + fitness + loop', ms(g['apso']),
-         f"draw {r['swarm_draw_ms']['median']:.3f} + fitness "
-         f"{r['swarm_fitness_ms']['median']:.3f} ms (loop {r['swarm_loop_ms']['median']:.3f})",
+        ('APSO floor: draw + loop', ms(g['apso']),
+         f"draw {r['swarm_draw_ms']['median']:.3f} + loop {r['swarm_loop_ms']['median']:.3f}"
+         f" ms (its fitness {r['swarm_fitness_ms']['median']:.3f})",
          f"{(r['swarm_draw_ms']['median'] + r['swarm_loop_ms']['median']):.3f} ms", ''),
         ('QP step (median / p99)', ms(g['qp']),
          f"DAQP {r['qp_daqp_ms']['median']:.3f} + build {r['qp_build_ms']['median']:.3f} ms",
@@ -115,7 +121,7 @@ def format_table(r: dict[str, Any]) -> str:
          f"BagWriter {r['bag_writer_msgs_per_s']:.0f} msg/s",
          f"{r['recorder_ratio_to_bag_writer']:.2f}x", ''),
     ]
-    head = ('figure', 'value', 'baseline (same run)', 'ratio', 'target (issues 7, 16)')
+    head = ('figure', 'value', 'baseline (same run)', 'ratio', 'target (issues 7, 13, 16)')
     widths = [max(len(str(row[i])) for row in rows + [head]) for i in range(5)]
     lines = ['  '.join(str(c).ljust(w) for c, w in zip(row, widths, strict=True)).rstrip()
              for row in [head, tuple('-' * w for w in widths)] + rows]
@@ -123,6 +129,8 @@ def format_table(r: dict[str, Any]) -> str:
         from auv_bringup.sweep_bench import format_sweep
 
         lines.append(format_sweep(r['sweep']))
+    else:
+        lines.append(f"sweep engine: not run (--quick); target {status['sweep.speedup_2w']}")
     m = r['machine']
     for run in (r, busy):
         if not run.get('realtime_graph_ok', True):

@@ -24,14 +24,13 @@ import os
 import time
 from typing import Any
 
+from auv_bringup.bench_report import SPEEDUP_TARGET
 from auv_bringup.sweep_run import run_point
 from auv_bringup.sweep_spec import point_key, resolve_point, RunPoint
 
 __all__ = ['bench_sweep', 'bench_points', 'SPEEDUP_TARGET']
 
 SCENARIO, CONTROLLER = 'case1_wave', 'mpc_apso_ntsmc'
-#: Issue 13's target for 2 workers against 1 on this 2-core machine.
-SPEEDUP_TARGET = 1.8
 
 
 def bench_points(n: int, duration: float, first_seed: int = 0) -> list[RunPoint]:

@@ -101,7 +101,8 @@ def render(data: dict) -> str:
     lines += ['', '| figure | measured |', '|---|---|']
     for label, path, fmt in FIGURES:
         lines.append(f'| {label} | {_cell(data["figures"][path], fmt)} |')
-    lines += ['', RAW_BEGIN, json.dumps(data, indent=0, sort_keys=True), RAW_END, END]
+    # insertion order kept: the targets are rendered in TARGETS' order, also when read back
+    lines += ['', RAW_BEGIN, json.dumps(data, indent=0), RAW_END, END]
     return '\n'.join(lines)
 
 

@@ -6,6 +6,7 @@ library tests need no build, so ``src/<package>`` is put first on ``sys.path`` h
 
 import os
 import pathlib
+import signal
 import sys
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -15,6 +16,14 @@ for pkg in sorted((ROOT / 'src').iterdir()):
 
 # Every process a test starts keeps DDS on loopback (workplace rule).
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+
+# The tests Ctrl-C the programs they start (make run, replay) and expect what a terminal's
+# Ctrl-C gives. A suite started in the background by a non-interactive shell (`cmd &`,
+# nohup, some CI runners) inherits SIGINT ignored, and an ignored signal stays ignored across
+# exec, so those programs would never see it (found in a background dry run: run and replay
+# ran on after SIGINT). A handler, unlike SIG_IGN, is reset to the default at exec.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 import pytest  # noqa: E402
 

@@ -182,6 +182,7 @@ def test_bench_doc_writes_the_readme_block_of_a_full_run_and_refuses_a_quick_one
     text = readme.read_text()
     assert text.startswith('# x\n\n') and text.endswith('\n\ntail\n') and 'old' not in text
     assert doc.block_of(text) == doc.render(doc.summary(data))
+    assert doc.render(doc.embedded(text)) == doc.block_of(text)   # what the README test checks
     assert doc.embedded(text)['figures']['guidance_step_ms.apso.median'] == pytest.approx(
         data['guidance_step_ms']['apso']['median'])
     assert f"{data['guidance_step_ms']['apso']['median']:.3f} ms" in text

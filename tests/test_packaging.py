@@ -84,9 +84,11 @@ def test_installed_executables_and_ament_index(pkg):
 LIBRARY_MODULES = sorted(
     f'{p.parent.name}.{p.stem}' for pkg in PACKAGES if pkg != 'auv_msgs_py'
     for p in (ROOT / 'src' / pkg / pkg).glob('*.py')
-    # ROS-side tools of auv_bringup (they start processes or serialize with rclpy):
+    # ROS-side tools of auv_bringup (they start processes or serialize with rclpy; run_trace
+    # is the in-process runner's in-memory bag, keyed by the message builders it mirrors):
     if not p.stem.endswith('_node') and p.stem not in ('__init__', 'launcher', 'inprocess',
-                                                        'replay', 'run', 'paper', 'bench'))
+                                                        'replay', 'run', 'paper', 'bench',
+                                                        'run_trace'))
 
 
 @pytest.mark.parametrize('module', LIBRARY_MODULES)

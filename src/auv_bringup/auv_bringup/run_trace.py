@@ -13,7 +13,9 @@ Each row function below is the counterpart of one builder of :mod:`auv_msgs_py.c
 (the numbers the builder puts into the message, as Python floats); tests/test_run_trace.py
 requires every topic of the trace to equal the one read back from the bag of the same run,
 bit for bit, and the metrics to be equal, so a builder that changes without its row fails
-there. Pure numpy, no ROS.
+there. No rclpy, no message objects; the module imports :mod:`auv_msgs_py.conversions` (and
+with it the message packages) for the numbers its builders use and to key the rows by
+builder, so it is a ROS-side tool of the runner like :mod:`auv_bringup.inprocess`.
 """
 
 from __future__ import annotations

@@ -52,6 +52,11 @@ from auv_msgs_py.qos import publisher, subscription
 from auv_thrust_alloc.managed_node import ManagedNode
 from auv_thrust_alloc.node_config import allocator_from_params, PARAMS, status_fields
 
+#: Longest wait at shutdown for every setpoint subscriber to acknowledge the zero thrust [s].
+#: A driver acknowledges within milliseconds; a subscriber starved by a loaded machine took
+#: longer than 0.2 s (the zero was then lost with the exiting process in a loaded test run).
+SHUTDOWN_ACK_TIMEOUT = 1.0
+
 
 class AllocatorNode(ManagedNode):
     """Thin ROS wrapper of :class:`auv_thrust_alloc.allocation.ThrustAllocator`."""
@@ -222,8 +227,13 @@ class AllocatorNode(ManagedNode):
             self.active = False
             if not self.get_parameter('use_sim_time').value:
                 self.deactivate()                   # zero thrust, disarmed
-                self.pub_setpoint.wait_for_all_acked(Duration(seconds=0.2))
-                self.get_logger().info('shutdown: zero thrust published')
+                if self.pub_setpoint.wait_for_all_acked(
+                        Duration(seconds=SHUTDOWN_ACK_TIMEOUT)):
+                    self.get_logger().info('shutdown: zero thrust published and acknowledged')
+                else:
+                    self.get_logger().warning(
+                        'shutdown: zero thrust published, not acknowledged by every '
+                        f'subscriber within {SHUTDOWN_ACK_TIMEOUT:g} s')
         super().close()
 
 

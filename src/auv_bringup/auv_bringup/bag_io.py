@@ -40,7 +40,7 @@ from auv_bringup.bag_salvage import salvage_mcap
 from auv_msgs_py.contract import THRUSTER_NAMES, TOPICS
 
 __all__ = ['BagError', 'TruncatedBagWarning', 'TopicSeries', 'BagContents', 'read_bag',
-           'MANIFEST_TOPIC']
+           'topic_series', 'MANIFEST_TOPIC']
 
 #: Topic carrying the run manifest (one ``std_msgs/String`` of JSON text), added by the recorder.
 MANIFEST_TOPIC = TOPICS['/auv/run_manifest'].name
@@ -197,9 +197,10 @@ def _euler(quat: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.column_stack([phi, theta, psi])
 
 
-def _series(topic: str, msgtype: str, items: list[tuple[int, int | None, str, dict]]
+def topic_series(topic: str, msgtype: str, items: list[tuple[int, int | None, str, dict]]
             ) -> TopicSeries:
-    """Assemble decoded ``(log_time, stamp, source, row)`` items into a sorted series."""
+    """Assemble decoded ``(log_time, stamp, source, row)`` items into a sorted series (the
+    reader's, and :class:`auv_bringup.run_trace.RunTrace`'s for an in-memory run)."""
     log_times = np.array([it[0] for it in items], dtype=np.int64)
     stamps = np.array([it[0] if it[1] is None else it[1] for it in items], dtype=np.int64)
     sources = {it[2] if it[1] is not None else 'log_time' for it in items}
@@ -327,7 +328,7 @@ def read_bag(path: str | pathlib.Path) -> BagContents:
         if topic in series:
             notes.append(f'{topic}: several message types; kept {series[topic].msgtype}')
             continue
-        series[topic] = _series(topic, msgtype, items)
+        series[topic] = topic_series(topic, msgtype, items)
     if truncated:
         lost = {t: n - len(series[t]) if t in series else n for t, n in expected.items()}
         if any(n > 0 for n in lost.values()):  # a provisional metadata.yaml may count less

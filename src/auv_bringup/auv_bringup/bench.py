@@ -63,7 +63,7 @@ from typing import Any
 import numpy as np
 
 from auv_bringup.bench_micro import bench_guidance, bench_inner, BenchConfig
-from auv_bringup.bench_report import evaluate_targets, format_table
+from auv_bringup.bench_report import BUSY, BUSY_KEY, evaluate_targets, format_table
 from auv_bringup.bench_runs import (
     bench_graph,
     bench_hop,
@@ -77,10 +77,6 @@ from auv_bringup.run import git_commit
 from auv_msgs_py.install_paths import repo_root
 
 __all__ = ['run_benchmarks', 'machine_info', 'main']
-
-#: Processes spinning on the CPU during the second real-time latency run (issue 16: 'idle and
-#: with two busy processes').
-BUSY = 2
 
 
 def machine_info() -> dict[str, Any]:
@@ -116,7 +112,7 @@ def run_benchmarks(cfg: BenchConfig, out: pathlib.Path, domain_id: int,
         log('[bench] real-time latency ...')
         results.update(bench_latency(cfg, out, bench, domain_id))
         log(f'[bench] real-time latency, {BUSY} busy processes ...')
-        results[f'latency_busy{BUSY}'] = bench_latency(cfg, out, bench, domain_id, busy=BUSY)
+        results[BUSY_KEY] = bench_latency(cfg, out, bench, domain_id, busy=BUSY)
         log('[bench] recorder throughput ...')
         results.update(bench_recorder(cfg, out, bench, domain_id))
     finally:

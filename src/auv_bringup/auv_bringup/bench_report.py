@@ -5,7 +5,12 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ['SPEEDUP_TARGET', 'TARGETS', 'evaluate_targets', 'format_table']
+__all__ = ['BUSY', 'BUSY_KEY', 'SPEEDUP_TARGET', 'TARGETS', 'evaluate_targets', 'format_table']
+
+#: Processes spinning on the CPU during the second real-time latency run (issue 16: 'idle and
+#: with two busy processes'), and the key of that run in ``bench.json``.
+BUSY = 2
+BUSY_KEY = f'latency_busy{BUSY}'
 
 #: Issue 13's target for a sweep on 2 Dask workers against 1 on this 2-core machine.
 SPEEDUP_TARGET = 1.8
@@ -20,7 +25,7 @@ TARGETS = (
      ''),
     ('odometry-to-setpoint latency p99 at the allocator', 'allocator_latency_ms.p99', '<=',
      2.0, 'ms'),
-    ('same, two busy processes', 'latency_busy2.allocator_latency_ms.p99', '<=', 2.0, 'ms'),
+    ('same, two busy processes', f'{BUSY_KEY}.allocator_latency_ms.p99', '<=', 2.0, 'ms'),
     # issue 16: the in-process run where users wait, per 100 s of scenario
     ('in-process 100 s run, no bag', 'inprocess_wall_s_per_100s', '<=', 2.0, 's'),
     ('in-process 100 s run, with bag', 'inprocess_recording_wall_s_per_100s', '<=', 4.0, 's'),
@@ -64,7 +69,7 @@ def format_table(r: dict[str, Any]) -> str:
     def us(d: dict[str, float]) -> str:
         return f"{d['median']:.1f} / {d['p99']:.1f} us"
     lat, odo, own = r['latency_ms'], r['odometry_latency_ms'], r['allocator_latency_ms']
-    busy = r['latency_busy2']
+    busy = r[BUSY_KEY]
 
     def pq(d: dict[str, float]) -> str:
         return f"{d['p50']:.2f} / {d['p99']:.2f} ms"
@@ -111,10 +116,10 @@ def format_table(r: dict[str, Any]) -> str:
          f"{r['graph_floor_ratio']:.1f}x", status['graph_floor_ratio']),
         ('odom->setpoints at the allocator p50 / p99', pq(own),
          f'at a subscriber here {pq(lat)}', '', status['allocator_latency_ms.p99']),
-        ('same, 2 busy processes', pq(busy['allocator_latency_ms']),
+        (f'same, {BUSY} busy processes', pq(busy['allocator_latency_ms']),
          f"at a subscriber here {pq(busy['latency_ms'])}",
          f"{busy['allocator_latency_ms']['p99'] / own['p99']:.1f}x p99",
-         status['latency_busy2.allocator_latency_ms.p99']),
+         status[f'{BUSY_KEY}.allocator_latency_ms.p99']),
         ('odom->setpoint arrival p50 / p99', pq(lat),
          f'odometry {pq(odo)}', f"{r['latency_ratio_to_odometry']:.1f}x", ''),
         ('recorder zero-loss rate', f"{r['recorder_msgs_per_s']:.0f} msg/s",

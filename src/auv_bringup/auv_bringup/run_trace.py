@@ -6,7 +6,7 @@ costs about eight times the run itself (message objects, CDR, MCAP, decoding). T
 runner therefore offers a second sink beside :class:`~auv_bringup.bag_writer.BagWriter`: the
 numbers each recorded message would hold, put straight into the rows that
 :func:`auv_bringup.bag_io.read_bag` decodes from such a message, and assembled by the reader's
-own :func:`auv_bringup.bag_io._series`. :class:`~auv_bringup.run_alignment.RunData` and the
+own :func:`auv_bringup.bag_io.topic_series`. :class:`~auv_bringup.run_alignment.RunData` and the
 analysis then run unchanged on :meth:`RunTrace.contents`.
 
 Each row function below is the counterpart of one builder of :mod:`auv_msgs_py.conversions`
@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from auv_bringup.bag_io import _series, BagContents
+from auv_bringup.bag_io import BagContents, topic_series
 from auv_msgs_py import conversions as cv
 from auv_msgs_py.contract import THRUSTER_NAMES, TOPICS
 
@@ -114,5 +114,5 @@ class RunTrace:
 
     def contents(self) -> BagContents:
         """The trace as :func:`~auv_bringup.bag_io.read_bag` returns a bag."""
-        return BagContents(MEMORY_PATH, {topic: _series(topic, msgtype, items)
+        return BagContents(MEMORY_PATH, {topic: topic_series(topic, msgtype, items)
                                          for (topic, msgtype), items in self._items.items()})

@@ -3,7 +3,7 @@
 Each point goes through :func:`auv_bringup.run.run_one` in ``inprocess`` mode, the code path
 of ``make run MODE=inprocess``, into a scratch folder: without ``bags`` the run's topics are
 analysed from memory (``run_one(bag=False)``: :class:`auv_bringup.run_trace.RunTrace`, the
-numbers the bag would hold, so the same metrics at about a fifth of the cost); with a
+numbers the bag would hold, so the same metrics at about a third of the time); with a
 ``bags_dir`` the bag is written and analysed as by ``make run``, and kept under
 ``<bags_dir>/<key>/``.
 Nothing escapes: an exception becomes a row with ``status = 'error'`` and the message, a

@@ -225,7 +225,7 @@ class AllocatorNode(ManagedNode):
         """
         if self.active and self.context.ok():
             self.active = False
-            if not self.get_parameter('use_sim_time').value:
+            if not self.sim_time:
                 self.deactivate()                   # zero thrust, disarmed
                 if self.pub_setpoint.wait_for_all_acked(
                         Duration(seconds=SHUTDOWN_ACK_TIMEOUT)):

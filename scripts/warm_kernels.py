@@ -35,6 +35,16 @@ def warm() -> None:
     warm_velocity(VehicleParams())
     warm_allocation()
     warm_swarm()
+    warm_guidance()
+
+
+def warm_guidance() -> None:
+    from auv_guidance_mpc.prediction import IncrementalModel
+
+    model = IncrementalModel(1.0, 3, 2)
+    model.quadratic_cost(np.eye(5), np.zeros(5), np.ones(5), np.zeros((3, 5)), np.ones(5),
+                         np.ones(5))
+    model.constraints(np.zeros(5), np.zeros(5), np.ones(5), np.ones(5), 1.0)
 
 
 def warm_swarm() -> None:

@@ -7,6 +7,7 @@ import pytest
 from auv_dynamics.kinematics import jacobian
 from auv_guidance_mpc.penalty_fitness import QuadraticPenaltyFitness
 from auv_guidance_mpc.prediction import (
+    _pairwise_sum,
     gain_matrix,
     IncrementalModel,
     LinearConstraints,
@@ -96,6 +97,58 @@ def test_qp_data_equals_the_explicit_cost():
         direct = np.sum(err ** 2 * gx) + np.sum(dU.reshape(4, 5) ** 2 * gdv)
         assert quad(dU) == pytest.approx(direct, rel=1e-12)
         assert_allclose(quad(np.vstack([dU, -dU])), [quad(dU), quad(-dU)], rtol=1e-13)
+
+
+def test_pairwise_sum_has_the_bits_of_numpy_sum():
+    """The compiled QP build sums the cost constant as np.sum does (issue 16: same numbers);
+    every length through the three branches (< 8, <= 128, halves above)."""
+    rng = np.random.default_rng(11)
+    for n in [*range(1, 300), 511, 1000, 4097]:
+        a = rng.normal(size=n) * 10.0 ** rng.integers(-4, 5, size=n)
+        assert _pairwise_sum(a) == np.sum(a), n
+
+
+@pytest.mark.parametrize('Ts, Np, Nc', [(1.0, 10, 4), (0.5, 20, 4), (0.3, 3, 1), (1.0, 30, 7)])
+def test_qp_data_has_the_bits_of_the_numpy_formula(Ts, Np, Nc):
+    """The compiled build (quadratic_cost, constraints) gives numpy's own numbers bit for bit:
+    the oracle is the numpy formula it replaced, BLAS products included (issue 16: the same
+    numbers as before the speed-up, so the swarm tests replay exactly)."""
+    rng = np.random.default_rng(12)
+    model = IncrementalModel(Ts, Np, Nc)
+    G, steps = gain_matrix(Np, Nc), np.arange(1, Np + 1, dtype=float)
+    reach_t = Ts * G.sum(axis=1)
+    block = np.arange(1, Nc + 1, dtype=float)[:, None]
+    for _ in range(50):
+        eta, v_prev = _random_state(rng)
+        eta_ref = eta + rng.normal(0, 3, (Np, 5))
+        gx, gdv = rng.uniform(0.01, 1.0, 5), rng.uniform(0.1, 2.0, 5)
+        J = jacobian(eta)
+        quad = model.quadratic_cost(J, eta, v_prev, eta_ref, gx, gdv)
+        A = Ts * J
+        err = (eta - eta_ref) + steps[:, None] * np.matmul(A, v_prev)
+        aga = A.T @ (gx[:, None] * A)
+        hq = (G.T @ G)[:, None, :, None] * aga[None, :, None, :]
+        hq = hq.reshape(5 * Nc, 5 * Nc) * 2.0
+        hq.flat[::5 * Nc + 1] += 2.0 * np.tile(gdv, Nc)
+        assert np.array_equal(quad.Hq, hq)
+        assert np.array_equal(quad.f, 2.0 * (G.T @ (err * gx) @ A).ravel())
+        assert quad.const == float(np.sum(err * err * gx))
+        dv_max, v_max = rng.uniform(0.05, 0.3, 5), rng.uniform(0.3, 2.0, 5)
+        cons = model.constraints(eta, v_prev, dv_max, v_max, 1.2)
+        reach_v = (block * dv_max).ravel()
+        base = eta[3] + Ts * steps * v_prev[3]
+        lower = np.concatenate([
+            np.clip(np.tile(-v_max - v_prev, Nc), -reach_v, reach_v),
+            np.clip(-1.2 - base, -reach_t * dv_max[3], reach_t * dv_max[3])])
+        upper = np.concatenate([
+            np.clip(np.tile(v_max - v_prev, Nc), -reach_v, reach_v),
+            np.clip(1.2 - base, -reach_t * dv_max[3], reach_t * dv_max[3])])
+        assert np.array_equal(cons.ub, np.tile(dv_max, Nc))
+        assert np.array_equal(cons.lb, -np.tile(dv_max, Nc))
+        assert np.array_equal(cons.lower, lower) and np.array_equal(cons.upper, upper)
+        b_upper, b_lower = cons.stacked()
+        assert np.array_equal(b_upper, np.concatenate([cons.ub, cons.upper]))
+        assert np.array_equal(b_lower, np.concatenate([cons.lb, cons.lower]))
 
 
 def test_hessian_does_not_depend_on_yaw():
@@ -265,3 +318,9 @@ def test_linear_constraints_violation_is_nonnegative_and_exact():
     assert cons.violation([0.1, 0.1]) == 0.0
     assert cons.violation([1.0, 0.25]) == pytest.approx(0.75)
     assert cons.violation([1.5, -1.5]) == pytest.approx(0.5)
+    assert np.isnan(cons.violation([np.nan, 0.0]))      # NaN is not hidden by the max
+    assert cons.stacked()[0].tolist() == [1.0, 1.0, 0.5]
+    assert cons.stacked()[1].tolist() == [-1.0, -1.0, -0.5]
+    free = LinearConstraints(lb=-np.ones(2), ub=np.ones(2), A=np.zeros((0, 2)),
+                             lower=np.zeros(0), upper=np.zeros(0))
+    assert free.violation([2.0, 0.0]) == pytest.approx(1.0)   # no rows: the box alone

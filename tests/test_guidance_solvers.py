@@ -13,7 +13,7 @@ from auv_dynamics.kinematics import jacobian, jacobian_inverse, ssa
 from auv_guidance_mpc.mpc import MpcConfig, MpcGuidance, profile_config
 from auv_guidance_mpc.prediction import IncrementalModel
 from auv_guidance_mpc.pso import ParticleSwarm, PsoConfig
-from auv_guidance_mpc.qp import solve_qp
+from auv_guidance_mpc.qp import solve_qp, solve_stacked
 from auv_guidance_mpc.trajectories import Case1Helix, Case2Curve
 
 DV_MAX = np.array([0.15, 0.1, 0.1, 0.05, 0.05])
@@ -351,6 +351,45 @@ def test_yaw_preview_is_anchored_at_the_wrapped_measurement():
     assert_allclose(np.diff(res.eta_preview[:, 4]), 0.1, atol=1e-12)  # no 2 pi jump
     assert res.eta_preview[0, 4] == pytest.approx(eta[4] + 0.1)
     assert abs(res.v_cmd[4] - 0.1 * np.cos(eta[3])) < 0.01  # keeps turning the same way
+
+
+def test_wrapped_reference_yaw_gives_the_preview_of_the_unwrapped_one():
+    """A reference whose yaw is wrapped (a 2 pi jump inside the preview) is unwrapped before
+    the re-anchoring: same preview and command as the continuous reference."""
+
+    class WrappedHelix(Case1Helix):
+        def _eta(self, t):
+            out = super()._eta(t)
+            out[:, 4] = ssa(out[:, 4])
+            return out
+
+    eta = Case1Helix().eta(28.0)                  # psi_d passes pi at t = 31.4 s
+    nu = jacobian_inverse(eta) @ Case1Helix().eta_dot(28.0)
+    eta[4] = ssa(eta[4])
+    results = [MpcGuidance(MpcConfig(solver='qp')).step(28.0, eta, nu, ref)
+               for ref in (Case1Helix(), WrappedHelix())]
+    assert np.ptp(WrappedHelix().eta(28.0 + np.arange(1, 11))[:, 4]) > 6.0  # it does jump
+    assert_allclose(results[1].eta_preview, results[0].eta_preview, atol=1e-12)
+    assert_allclose(results[1].v_cmd, results[0].v_cmd, atol=1e-9)
+
+
+def test_stacked_solve_equals_the_checked_one():
+    """solve_stacked (the MPC's path, data not checked again) is solve_qp's DAQP call."""
+    rng = np.random.default_rng(21)
+    model = IncrementalModel(1.0, 10, 4)
+    for _ in range(10):
+        eta = np.concatenate([rng.normal(0, 5, 3), rng.uniform(-0.3, 0.3, 2)])
+        v_prev = rng.uniform(-0.5, 0.5, 5)
+        quad = model.quadratic_cost(jacobian(eta), eta, v_prev,
+                                    eta + rng.normal(0, 2, (10, 5)), GX, GDV)
+        cons = model.constraints(eta, v_prev, DV_MAX, V_MAX, 1.396)
+        checked = solve_qp(quad.Hq, quad.f, cons.A, cons.lower, cons.upper, cons.lb, cons.ub,
+                           const=quad.const)
+        b_upper, b_lower = cons.stacked()
+        fast = solve_stacked(quad.Hq, quad.f, cons.A, b_upper, b_lower,
+                             np.zeros(b_upper.size, dtype=np.int32), quad.const)
+        assert np.array_equal(fast.x, checked.x) and fast.cost == checked.cost
+        assert fast.exitflag == checked.exitflag == 1
 
 
 def test_measured_anchor_outside_the_box_is_relaxed():

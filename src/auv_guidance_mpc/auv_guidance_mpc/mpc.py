@@ -29,7 +29,7 @@ from auv_msgs_py.validation import as_vector
 from .penalty_fitness import QuadraticPenaltyFitness
 from .prediction import IncrementalModel, LinearConstraints, QuadraticCost
 from .pso import ParticleSwarm, PsoConfig, PsoResult
-from .qp import QpResult, solve_qp
+from .qp import QpResult, SENSE_SOFT, solve_stacked
 from .trajectories import Trajectory
 
 __all__ = ['MpcConfig', 'PsoConfig', 'GuidanceResult', 'MpcGuidance', 'profile_config',
@@ -370,7 +370,9 @@ class MpcGuidance:
         if ref.shape != (self.config.Np, 5) or not np.isfinite(ref).all():
             raise ValueError(f'reference: eta(times) must return finite values of shape '
                              f'({self.config.Np}, 5), got {ref.shape}')
-        seq = np.unwrap(ref[:, 4])
+        seq = ref[:, 4]
+        if not np.all(np.abs(seq[1:] - seq[:-1]) < math.pi):   # else unwrap changes nothing
+            seq = np.unwrap(seq)
         ref[:, 4] = psi + ssa(seq[0] - psi) + (seq - seq[0])
         return ref
 
@@ -421,11 +423,14 @@ class MpcGuidance:
         return self._gauss_newton(prob, x, iters)
 
     def _qp(self, Hq, f, const, cons: LinearConstraints) -> QpResult:
-        res = solve_qp(Hq, f, cons.A, cons.lower, cons.upper, cons.lb, cons.ub, const=const)
+        b_upper, b_lower = cons.stacked()
+        n_rows = b_upper.shape[0]
+        res = solve_stacked(Hq, f, cons.A, b_upper, b_lower, np.zeros(n_rows, dtype=np.int32),
+                            const)
         if res.exitflag == -1:  # theta rows soft (velocity rows and box are always feasible)
-            soft = np.arange(cons.A.shape[0]) >= 5 * self.config.Nc
-            res = solve_qp(Hq, f, cons.A, cons.lower, cons.upper, cons.lb, cons.ub,
-                           const=const, soft_rows=soft)
+            sense = np.zeros(n_rows, dtype=np.int32)
+            sense[cons.lb.shape[0] + 5 * self.config.Nc:] = SENSE_SOFT
+            res = solve_stacked(Hq, f, cons.A, b_upper, b_lower, sense, const)
         return res
 
     def _gauss_newton(self, prob: _Problem, x: NDArray[np.float64], iters: int) -> tuple:

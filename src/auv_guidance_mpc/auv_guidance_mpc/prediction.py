@@ -23,17 +23,104 @@ the 5 DOF of step ``i``).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import math
 from typing import Any
 
+from numba import njit
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = ['IncrementalModel', 'QuadraticCost', 'LinearConstraints', 'gain_matrix',
-           'velocity_sequence_matrix']
+           'velocity_sequence_matrix', 'quadratic_cost_data_kernel', 'constraint_bounds_kernel']
 
 _IDX_Q = 3  # pitch rate q in nu; theta_dot = q (row 4 of J is e_4 for every eta)
+
+
+@njit(cache=True)
+def _pairwise_sum(a: NDArray[np.float64]) -> float:
+    """Sum of a contiguous 1-D array in numpy's order (``np.sum``: eight interleaved partial
+    sums up to 128 entries, halves above), so that the result has numpy's bits."""
+    n = a.shape[0]
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[i]
+        return res
+    if n <= 128:
+        r = a[:8].copy()
+        i = 8
+        while i < n - n % 8:
+            for k in range(8):
+                r[k] += a[i + k]
+            i += 8
+        res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+        while i < n:
+            res += a[i]
+            i += 1
+        return res
+    half = n // 2
+    half -= half % 8
+    return _pairwise_sum(a[:half]) + _pairwise_sum(a[half:])
+
+
+@njit(cache=True)
+def quadratic_cost_data_kernel(av: NDArray[np.float64], aga: NDArray[np.float64],
+                               eta: NDArray[np.float64], eta_ref: NDArray[np.float64],
+                               gx: NDArray[np.float64], gdv: NDArray[np.float64],
+                               GtG: NDArray[np.float64], steps: NDArray[np.float64],
+                               Hq: NDArray[np.float64], weighted: NDArray[np.float64]) -> float:
+    """The elementwise part of :meth:`IncrementalModel.quadratic_cost`, in numpy's order.
+
+    From ``av = A v(k-1)`` and ``aga = A^T Gamma_x A`` (``A = Ts J``; the two BLAS products
+    stay numpy's), fill ``Hq = 2 (G^T G) (x) aga + 2 (I (x) Gamma_dv)`` and
+    ``weighted = E Gamma_x`` (the free-response error ``E`` weighted, (Np, 5)), and return
+    ``const = sum(E * E * gamma_x)`` summed as ``np.sum`` sums.
+    """
+    n_p = steps.shape[0]
+    n_c = GtG.shape[0]
+    sq = np.empty(n_p * 5)
+    for i in range(n_p):
+        for a in range(5):
+            e = (eta[a] - eta_ref[i, a]) + steps[i] * av[a]
+            weighted[i, a] = e * gx[a]
+            sq[5 * i + a] = e * e * gx[a]
+    for j in range(n_c):
+        for l in range(n_c):
+            g = GtG[j, l]
+            for a in range(5):
+                for b in range(5):
+                    Hq[5 * j + a, 5 * l + b] = (g * aga[a, b]) * 2.0
+    for k in range(5 * n_c):
+        Hq[k, k] += 2.0 * gdv[k % 5]
+    return _pairwise_sum(sq)
+
+
+@njit(cache=True)
+def constraint_bounds_kernel(eta: NDArray[np.float64], v_prev: NDArray[np.float64],
+                             dv_max: NDArray[np.float64], v_max: NDArray[np.float64],
+                             theta_max: float, Ts: float, steps: NDArray[np.float64],
+                             theta_reach: NDArray[np.float64], upper: NDArray[np.float64],
+                             lower: NDArray[np.float64]) -> None:
+    """Fill the stacked bounds ``[ub; upper rows]`` and ``[lb; lower rows]`` of
+    :meth:`IncrementalModel.constraints` (``D`` box entries, ``D`` velocity rows, ``Np``
+    theta rows)."""
+    n_p = steps.shape[0]
+    dim = (upper.shape[0] - n_p) // 2
+    for k in range(dim):
+        a = k % 5
+        upper[k] = dv_max[a]
+        lower[k] = -dv_max[a]
+        reach = (k // 5 + 1.0) * dv_max[a]
+        lo = -v_max[a] - v_prev[a]
+        hi = v_max[a] - v_prev[a]
+        lower[dim + k] = min(max(lo, -reach), reach)
+        upper[dim + k] = min(max(hi, -reach), reach)
+    for i in range(n_p):
+        base = eta[_IDX_Q] + Ts * steps[i] * v_prev[_IDX_Q]
+        reach = theta_reach[i] * dv_max[_IDX_Q]
+        lower[2 * dim + i] = min(max(-theta_max - base, -reach), reach)
+        upper[2 * dim + i] = min(max(theta_max - base, -reach), reach)
 
 
 def gain_matrix(Np: int, Nc: int) -> NDArray[np.float64]:
@@ -107,13 +194,23 @@ class LinearConstraints:
     A: NDArray[np.float64]
     lower: NDArray[np.float64]
     upper: NDArray[np.float64]
+    _stacked: tuple[NDArray[np.float64], NDArray[np.float64]] | None = field(
+        default=None, repr=False, compare=False)
+
+    def stacked(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``([ub; upper], [lb; lower])``, the bounds in DAQP's order (box, then rows)."""
+        if self._stacked is not None:
+            return self._stacked
+        return (np.concatenate([self.ub, self.upper]), np.concatenate([self.lb, self.lower]))
 
     def violation(self, dU: ArrayLike) -> float:
         """Largest violation of the box and the rows by ``dU`` (D,), >= 0, in row units."""
         x = np.asarray(dU, dtype=float)
         s = self.A @ x
-        parts = [self.lb - x, x - self.ub, self.lower - s, s - self.upper, np.zeros(1)]
-        return float(np.max(np.concatenate(parts)))
+        worst = [np.max(self.lb - x), np.max(x - self.ub), 0.0]
+        if s.size:
+            worst += [np.max(self.lower - s), np.max(s - self.upper)]
+        return float(np.max(worst))                  # NaN if any entry is NaN
 
     def without_redundant_rows(self, margin: float = 1e-9) -> LinearConstraints:
         """Drop rows that no point of the box can violate (their penalty is zero there).
@@ -162,9 +259,7 @@ class IncrementalModel:
         e_q[0, _IDX_Q] = 1.0
         self.A_theta = self.Ts * np.kron(self.G, e_q)
         self.A_rows = np.vstack([self.S_vel, self.A_theta])
-        self._block = np.arange(1, self.Nc + 1, dtype=float)[:, None]
         self._theta_reach = self.Ts * self.G.sum(axis=1)
-        self._hq4 = np.empty((self.Nc, 5, self.Nc, 5))
 
     # --- frozen-J condensed model (5.3) -------------------------------------------------
     def matrices(self, J: ArrayLike
@@ -209,6 +304,8 @@ class IncrementalModel:
 
         ``Theta^T Qbar Theta = (G^T G) (x) (A^T Gamma_x A)`` and
         ``Theta^T Qbar e = vec(G^T (E Gamma_x) A)`` with ``E`` the free-response error.
+        The BLAS products are numpy calls, the elementwise rest one compiled kernel
+        (:func:`quadratic_cost_data_kernel`): the numbers are the numpy formula's, bit for bit.
 
         Parameters
         ----------
@@ -224,15 +321,15 @@ class IncrementalModel:
         QuadraticCost
         """
         A = self.Ts * np.asarray(J, dtype=float)
-        gx = np.asarray(gamma_x, dtype=float)
-        err = (np.asarray(eta, dtype=float) - eta_ref) + self.steps[:, None] * np.matmul(A, v_prev)
-        aga = A.T @ (gx[:, None] * A)
-        hq4 = self._hq4
-        np.multiply(self.GtG[:, None, :, None], aga[None, :, None, :], out=hq4)
-        Hq = hq4.reshape(self.dim, self.dim) * 2.0
-        Hq.flat[::self.dim + 1] += 2.0 * np.tile(np.asarray(gamma_dv, dtype=float), self.Nc)
-        f = 2.0 * (self.G.T @ (err * gx) @ A).ravel()
-        return QuadraticCost(Hq, f, float(np.sum(err * err * gx)))
+        gx = np.ascontiguousarray(gamma_x, dtype=float)
+        Hq = np.empty((self.dim, self.dim))
+        weighted = np.empty((self.Np, 5))
+        const = quadratic_cost_data_kernel(
+            np.matmul(A, v_prev), A.T @ (gx[:, None] * A), np.ascontiguousarray(eta, dtype=float),
+            np.ascontiguousarray(eta_ref, dtype=float), gx,
+            np.ascontiguousarray(gamma_dv, dtype=float), self.GtG, self.steps, Hq, weighted)
+        f = 2.0 * (self.G.T @ weighted @ A).ravel()
+        return QuadraticCost(Hq, f, const)
 
     def constraints(self, eta: ArrayLike, v_prev: ArrayLike, dv_max: ArrayLike,
                     v_max: ArrayLike, theta_max: float) -> LinearConstraints:
@@ -259,19 +356,16 @@ class IncrementalModel:
         -------
         LinearConstraints
         """
-        dv_max = np.asarray(dv_max, dtype=float)
-        v_prev = np.asarray(v_prev, dtype=float)
-        eta = np.asarray(eta, dtype=float)
-        ub = np.tile(dv_max, self.Nc)
-        reach_v = (self._block * dv_max).ravel()
-        lo_v = np.clip(np.tile(-np.asarray(v_max) - v_prev, self.Nc), -reach_v, reach_v)
-        hi_v = np.clip(np.tile(np.asarray(v_max) - v_prev, self.Nc), -reach_v, reach_v)
-        base = eta[3] + self.Ts * self.steps * v_prev[_IDX_Q]
-        reach_t = self._theta_reach * dv_max[_IDX_Q]
-        lo_t = np.clip(-theta_max - base, -reach_t, reach_t)
-        hi_t = np.clip(theta_max - base, -reach_t, reach_t)
-        return LinearConstraints(-ub, ub, self.A_rows, np.concatenate([lo_v, lo_t]),
-                                 np.concatenate([hi_v, hi_t]))
+        dim = self.dim
+        upper = np.empty(2 * dim + self.Np)
+        lower = np.empty(2 * dim + self.Np)
+        constraint_bounds_kernel(np.ascontiguousarray(eta, dtype=float),
+                                 np.ascontiguousarray(v_prev, dtype=float),
+                                 np.ascontiguousarray(dv_max, dtype=float),
+                                 np.ascontiguousarray(v_max, dtype=float), float(theta_max),
+                                 self.Ts, self.steps, self._theta_reach, upper, lower)
+        return LinearConstraints(lower[:dim], upper[:dim], self.A_rows, lower[dim:],
+                                 upper[dim:], (upper, lower))
 
     # --- nonlinear rollout (5.7) --------------------------------------------------------
     def velocities(self, v_prev: ArrayLike, dU: ArrayLike) -> NDArray[np.float64]:

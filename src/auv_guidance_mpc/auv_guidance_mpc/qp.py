@@ -24,7 +24,7 @@ import daqp
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ['QpResult', 'solve_qp', 'DAQP_STATUS']
+__all__ = ['QpResult', 'solve_qp', 'solve_stacked', 'DAQP_STATUS', 'SENSE_SOFT']
 
 #: DAQP exit flags and their meaning.
 DAQP_STATUS = {
@@ -37,7 +37,8 @@ DAQP_STATUS = {
     -5: 'nonconvex problem',
     -6: 'initial working set overdetermined',
 }
-_SENSE_SOFT = 8  # DAQP: soft inequality (allowed to be violated when infeasible)
+#: DAQP's sense flag of a soft row (may be violated when the hard problem is infeasible).
+SENSE_SOFT = 8
 
 
 @dataclass(frozen=True)
@@ -135,7 +136,21 @@ def solve_qp(H: ArrayLike, f: ArrayLike, A: ArrayLike | None = None,
         soft = np.asarray(soft_rows, dtype=bool)
         if soft.shape != (m,):
             raise ValueError(f'soft_rows: expected shape ({m},), got shape {soft.shape}')
-        sense[dim:][soft] = _SENSE_SOFT
+        sense[dim:][soft] = SENSE_SOFT
+    return solve_stacked(H, f, A, b_upper, b_lower, sense, const, **settings)
+
+
+def solve_stacked(H: NDArray[np.float64], f: NDArray[np.float64], A: NDArray[np.float64],
+                  b_upper: NDArray[np.float64], b_lower: NDArray[np.float64],
+                  sense: NDArray[np.int32], const: float = 0.0, **settings: Any) -> QpResult:
+    """:func:`solve_qp` on data already in DAQP's form, not checked again.
+
+    For callers that built the data themselves (:class:`~auv_guidance_mpc.mpc.MpcGuidance`,
+    from :class:`~auv_guidance_mpc.prediction.LinearConstraints`): ``H`` (D, D) and ``A``
+    (m, D) C-contiguous float64, ``b_upper`` / ``b_lower`` (D + m,) the box then the rows,
+    ``sense`` (D + m,) int32 (0 hard, 8 soft; DAQP writes its working set into it, so pass
+    an array that is not reused).
+    """
     t0 = time.perf_counter()
     x, _, flag, info = daqp.solve(H, f, A, b_upper, b_lower, sense, **settings)
     elapsed = time.perf_counter() - t0

@@ -116,16 +116,21 @@ class Case1Helix(Trajectory):
                   ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         arg = 0.1 * t
         sin, cos = np.sin(arg), np.cos(arg)
-        eta = t[:, None] * self._RATE
-        eta[:, 0] = 10.0 * sin
-        eta[:, 1] = 10.0 - 10.0 * cos
         rate = np.tile(self._RATE, (t.size, 1))
         rate[:, 0] = cos
         rate[:, 1] = sin
-        return eta, rate
+        return self._position(t, sin, cos), rate
+
+    def _position(self, t: NDArray[np.float64], sin: NDArray[np.float64],
+                  cos: NDArray[np.float64]) -> NDArray[np.float64]:
+        eta = t[:, None] * self._RATE
+        eta[:, 0] = 10.0 * sin
+        eta[:, 1] = 10.0 - 10.0 * cos
+        return eta
 
     def _eta(self, t: NDArray[np.float64]) -> NDArray[np.float64]:
-        return self._eta_rate(t)[0]
+        arg = 0.1 * t                   # the position alone (the MPC's preview): no rate
+        return self._position(t, np.sin(arg), np.cos(arg))
 
     def _eta_dot(self, t: NDArray[np.float64]) -> NDArray[np.float64]:
         return self._eta_rate(t)[1]

@@ -187,6 +187,9 @@ class LinearConstraints:
         Velocity rows (first ``5 Nc``) then theta rows (``Np``).
     lower, upper : ndarray, shape (m,)
         Row bounds (finite, ``lower <= upper``).
+    _stacked : (ndarray, ndarray), optional
+        ``([ub; upper], [lb; lower])`` when the four bounds are views of them (as
+        :meth:`IncrementalModel.constraints` builds them); see :meth:`stacked`.
     """
 
     lb: NDArray[np.float64]

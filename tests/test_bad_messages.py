@@ -186,7 +186,10 @@ def test_every_malformed_input_is_named_and_survived(tmp_path, name, report):
                 t0 = time.monotonic()
                 while time.monotonic() - t0 < 30.0 and proc.poll() is None:
                     if pubs[topic].get_subscription_count() > 0:
-                        for msg in bad_messages(topic, defect, node.get_clock().now().nanoseconds):
+                        now_ns = node.get_clock().now().nanoseconds
+                        for i, msg in enumerate(bad_messages(topic, defect, now_ns)):
+                            if i:   # a real-time node's odometry queue is best effort, depth
+                                time.sleep(0.1)   # 1: the newer sample must be taken first
                             pubs[topic].publish(msg)
                     ex.spin_once(timeout_sec=0.25)
                     if text in log.read_text()[start:]:

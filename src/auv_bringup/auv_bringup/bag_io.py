@@ -198,7 +198,7 @@ def _euler(quat: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 def topic_series(topic: str, msgtype: str, items: list[tuple[int, int | None, str, dict]]
-            ) -> TopicSeries:
+                 ) -> TopicSeries:
     """Assemble decoded ``(log_time, stamp, source, row)`` items into a sorted series (the
     reader's, and :class:`auv_bringup.run_trace.RunTrace`'s for an in-memory run)."""
     log_times = np.array([it[0] for it in items], dtype=np.int64)

@@ -23,7 +23,7 @@ the 5 DOF of step ``i``).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 import math
 from typing import Any
 
@@ -187,9 +187,6 @@ class LinearConstraints:
         Velocity rows (first ``5 Nc``) then theta rows (``Np``).
     lower, upper : ndarray, shape (m,)
         Row bounds (finite, ``lower <= upper``).
-    _stacked : (ndarray, ndarray), optional
-        ``([ub; upper], [lb; lower])`` when the four bounds are views of them (as
-        :meth:`IncrementalModel.constraints` builds them); see :meth:`stacked`.
     """
 
     lb: NDArray[np.float64]
@@ -197,13 +194,9 @@ class LinearConstraints:
     A: NDArray[np.float64]
     lower: NDArray[np.float64]
     upper: NDArray[np.float64]
-    _stacked: tuple[NDArray[np.float64], NDArray[np.float64]] | None = field(
-        default=None, repr=False, compare=False)
 
     def stacked(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """``([ub; upper], [lb; lower])``, the bounds in DAQP's order (box, then rows)."""
-        if self._stacked is not None:
-            return self._stacked
         return (np.concatenate([self.ub, self.upper]), np.concatenate([self.lb, self.lower]))
 
     def violation(self, dU: ArrayLike) -> float:
@@ -368,7 +361,7 @@ class IncrementalModel:
                                  np.ascontiguousarray(v_max, dtype=float), float(theta_max),
                                  self.Ts, self.steps, self._theta_reach, upper, lower)
         return LinearConstraints(lower[:dim], upper[:dim], self.A_rows, lower[dim:],
-                                 upper[dim:], (upper, lower))
+                                 upper[dim:])
 
     # --- nonlinear rollout (5.7) --------------------------------------------------------
     def velocities(self, v_prev: ArrayLike, dU: ArrayLike) -> NDArray[np.float64]:

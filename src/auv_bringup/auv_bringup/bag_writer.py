@@ -287,14 +287,14 @@ class BagWriter:
         if self.closed:
             raise RuntimeError('write on a closed bag')
         info = self.topics[topic]
-        self._writer.add_message(channel_id=info.channel_id, log_time=log_time_ns,
-                                 data=bytes(data), publish_time=log_time_ns,
-                                 sequence=info.count)
+        self._writer.add_message(info.channel_id, log_time_ns, bytes(data), log_time_ns,
+                                 info.count)
         info.count += 1
-        self.t_min = log_time_ns if self.t_min is None else min(self.t_min, log_time_ns)
-        self.t_max = log_time_ns if self.t_max is None else max(self.t_max, log_time_ns)
-        now = time.monotonic()
-        if now - self._last_flush > self._flush_period:
+        if self.t_min is None or log_time_ns < self.t_min:
+            self.t_min = log_time_ns
+        if self.t_max is None or log_time_ns > self.t_max:
+            self.t_max = log_time_ns
+        if time.monotonic() - self._last_flush > self._flush_period:
             self.flush()
 
     def flush(self) -> None:

@@ -16,9 +16,11 @@ bus), so a scenario gives the same numbers in both modes (tested to 1e-9):
 
 Every message the graph would publish, ``/clock`` included, is written to a rosbag2 MCAP bag
 (log time = stamp; the manifest and the latched armed flag at 0, as the lockstep recorder
-logs them before the first tick), with the QoS the graph's publishers offer, serialized by
-:func:`auv_bringup.bag_writer.cdr_bytes` (canonical CDR: the bags are byte-reproducible),
-so the offline analysis is the same for both modes. With ``trace=True`` the same messages
+logs them before the first tick), with the QoS the graph's publishers offer, in canonical
+CDR (the bags are byte-reproducible) encoded from the numbers by
+:mod:`auv_bringup.bag_encoders`: the bytes :func:`auv_bringup.bag_writer.cdr_bytes` gives
+for the message the graph's builder makes, without building it (tested byte for byte), so
+the offline analysis is the same for both modes. With ``trace=True`` the same messages
 are kept in memory instead, as the bag reader would decode them
 (:class:`auv_bringup.run_trace.RunTrace`, equal to the bag read back, tested bit for bit):
 what a sweep point analyses when it keeps no bag.
@@ -36,6 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 from std_msgs.msg import Bool, String
 
+from auv_bringup.bag_encoders import ENCODERS
 from auv_bringup.bag_io import BagContents
 from auv_bringup.bag_writer import BagWriter
 from auv_bringup.run_trace import RunTrace
@@ -154,10 +157,11 @@ def run_inprocess(params: dict[str, dict[str, Any]], bag: str | pathlib.Path | N
         memory.add_text(ARMED, 0)
 
     def record(topic: str, ns: int, make: Callable[..., Any], *args: Any) -> None:
-        """Write ``make(*args)`` to the bag (and its numbers to the trace); nothing is built
-        when not recording."""
+        """Write the CDR of ``make(*args)`` to the bag (encoded from the numbers,
+        :mod:`auv_bringup.bag_encoders`) and its numbers to the trace; nothing is built when
+        not recording."""
         if writer is not None:
-            writer.write_message(topic, ns, make(*args))
+            writer.write(topic, ns, ENCODERS[make](*args))
         if memory is not None:
             memory.add(topic, ns, make, *args)
 

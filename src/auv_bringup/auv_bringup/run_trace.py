@@ -2,7 +2,7 @@
 decode them from the run's bag: :class:`RunTrace`.
 
 A sweep point needs the metrics of a run, not its bag; writing the bag and reading it back
-costs about eight times the run itself (message objects, CDR, MCAP, decoding). The in-process
+costs several times the run itself (CDR, MCAP, decoding). The in-process
 runner therefore offers a second sink beside :class:`~auv_bringup.bag_writer.BagWriter`: the
 numbers each recorded message would hold, put straight into the rows that
 :func:`auv_bringup.bag_io.read_bag` decodes from such a message, and assembled by the reader's

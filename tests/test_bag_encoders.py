@@ -91,7 +91,9 @@ def test_status_of_every_value_kind():
     fields = {'stamp': 12.5, 'count': 3, 'flag': True, 'np_scalar': np.float64(0.1),
               'np_bool': np.bool_(False), 'zero_d': np.array(2.0), 'vector': np.arange(5.0),
               'matrix': np.arange(6.0).reshape(2, 3), 'bools': np.array([True, False]),
-              'empty': np.zeros(0), 'listed': [1.0, 2.0], 'label_with_7': 1.0}
+              'empty': np.zeros(0), 'listed': [1.0, 2.0], 'label_with_7': 1.0,
+              'ints': np.arange(3), 'f32': np.array([0.1, 0.2], dtype=np.float32),
+              'rounded': np.array([2**53 + 1, -(2**62) - 1]), 'f32_scalar': np.float32(0.3)}
     check(cv.status_to_msg, fields)
     for n in range(1, 9):            # label lengths across the alignment
         check(cv.status_to_msg, {'x' * n: 1.0, 'y' * (n + 1): np.ones(n), 'z': 2.0})

@@ -151,8 +151,10 @@ def encode_twist(ns: int, nu: ArrayLike, frame_id: str = BODY_FRAME) -> bytes:
 
 def encode_current(ns: int, current_ned: ArrayLike) -> bytes:
     """CDR of :func:`auv_msgs_py.conversions.current_to_msg` (angular part zero)."""
-    c = np.asarray(current_ned, dtype=float)
-    return encode_twist(ns, [c[0], c[1], c[2], 0.0, 0.0], WORLD_FRAME)
+    st, consts = _stamped_layout('twist', WORLD_FRAME)
+    x, y, z = np.asarray(current_ned, dtype=float).tolist()
+    sec, nsec = divmod(int(ns), _NS)
+    return st.pack(_CDR_LE, sec, nsec, *consts, x, y, z, 0.0, 0.0, 0.0)
 
 
 def encode_wrench(ns: int, tau: ArrayLike, frame_id: str = BODY_FRAME) -> bytes:
@@ -222,7 +224,9 @@ def encode_status(fields: Mapping[str, Any]) -> bytes:
             key.append((name, 1))
             data.append(value)
         else:
-            vals = np.asarray(value, dtype=float).reshape(-1).tolist()
+            # a vector's own values (struct converts bools and integers as float() does)
+            vals = (value.tolist() if type(value) is np.ndarray and value.ndim == 1
+                    else np.asarray(value, dtype=float).reshape(-1).tolist())
             key.append((name, len(vals)))
             data += vals
     st, consts = _status_layout(tuple(key))

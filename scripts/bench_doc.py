@@ -74,7 +74,7 @@ def summary(results: dict) -> dict:
             'bench_wall_s': results.get('bench_wall_s'),
             'figures': {path: lookup(results, path) for _, path, _ in FIGURES},
             'targets': {name: {'value': t['value'], 'target': t['target'],
-                               'status': t['status']}
+                               'status': t['status'], 'limit': t.get('limit', '')}
                         for name, t in results['targets'].items()}}
 
 
@@ -94,10 +94,11 @@ def render(data: dict) -> str:
              f"{data['load_average'][0]:.2f} -> {data['load_average'][1]:.2f}"
              + (f", {data['bench_wall_s']:.0f} s of benchmarks" if data['bench_wall_s']
                 else '') + '. Compare ratios across machines, not absolute numbers.', '',
-             '| target | measured | status |', '|---|---|---|']
+             '| target | measured | status | what stops it (same run) |', '|---|---|---|---|']
     for name, t in data['targets'].items():
         value = 'not measured' if t['value'] is None else f"{t['value']:.4g}"
-        lines.append(f"| {name} {t['target']} | {value} | {t['status']} |")
+        lines.append(f"| {name} {t['target']} | {value} | {t['status']} | "
+                     f"{t.get('limit', '')} |")
     lines += ['', '| figure | measured |', '|---|---|']
     for label, path, fmt in FIGURES:
         lines.append(f'| {label} | {_cell(data["figures"][path], fmt)} |')

@@ -121,6 +121,32 @@ def test_targets_are_judged_against_their_bounds():
     assert swept['status'] == 'not met' and swept['target'] == '>= 1.8'
 
 
+def test_a_target_not_met_names_what_stops_it_from_the_same_run():
+    results = {'guidance_step_ms': {'apso': {'median': 1.3}, 'pso': {'median': 0.9},
+                                    'qp': {'median': 0.25}},
+               'swarm_draw_ms': {'median': 0.5}, 'swarm_loop_ms': {'median': 0.375},
+               'qp_daqp_ms': {'median': 0.03}, 'qp_build_ms': {'median': 0.22},
+               'inprocess_wall_s_per_100s': 1.5, 'inprocess_recording_wall_s_per_100s': 6.0,
+               'bag_writer_msgs_per_s': 50_000.0,
+               'sweep': {'speedup_2w': 1.6, 'runs_per_min_1w': 60.0,
+                         'pool_runs_per_min_2w': 99.0, 'dask_overhead_s_per_run': 0.004}}
+    got = evaluate_targets(results)
+    assert 'draw 0.500 + compiled loop 0.375 = 0.875 ms' in got['APSO 100 x 50 step, median'][
+        'limit']
+    assert got['PSO 100 x 50 step, median']['limit'] == ''             # met: nothing stops it
+    assert 'DAQP 0.030 ms + build 0.220 ms' in got['exact QP step, median']['limit']
+    floor = 1.5 + (11 * 10_001 + 2) / 50_000.0                          # 3.7 s
+    assert f'= {floor:.2f} s' in got['in-process 100 s run, with bag']['limit']
+    assert got['in-process 100 s run, no bag']['limit'] == ''
+    assert '1.65x' in got['sweep speed-up, 2 Dask workers / 1']['limit']   # 99 / 60
+    assert '+4 ms' in got['sweep speed-up, 2 Dask workers / 1']['limit']
+    # a figure missing: no limit is made up, and a target not measured has none
+    del results['swarm_loop_ms']
+    got = evaluate_targets(results)
+    assert got['APSO 100 x 50 step, median']['limit'] == ''
+    assert got['lockstep graph real-time factor']['limit'] == ''
+
+
 def test_lockstep_span_reads_the_plant_log(tmp_path):
     log = tmp_path / 'plant.log'
     log.write_text('[INFO] [100.000000000] [plant]: waiting for odometry subscribers\n'

@@ -5,7 +5,8 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ['BUSY', 'BUSY_KEY', 'SPEEDUP_TARGET', 'TARGETS', 'evaluate_targets', 'format_table']
+__all__ = ['BUSY', 'BUSY_KEY', 'RECORDED_PER_100S', 'SPEEDUP_TARGET', 'TARGETS',
+           'evaluate_targets', 'format_table']
 
 #: Processes spinning on the CPU during the second real-time latency run (issue 16: 'idle and
 #: with two busy processes'), and the key of that run in ``bench.json``.
@@ -46,15 +47,66 @@ def _lookup(results: dict[str, Any], path: str) -> float | None:
     return float(value) if isinstance(value, (int, float)) else None
 
 
+#: Messages the in-process runner records per 100 s of scenario: eleven topics at each of the
+#: 10,001 steps, the manifest and the armed flag.
+RECORDED_PER_100S = 11 * 10_001 + 2
+
+
+def _limit(name: str, r: dict[str, Any]) -> str:
+    """What stops a target that is not met, from the figures of the same run: a measured
+    floor where the bench measures one, else what the time goes to ('' when the figures
+    are missing, as in a ``--quick`` run without the sweep)."""
+    def get(path: str) -> float:
+        value = _lookup(r, path)
+        if value is None:
+            raise KeyError(path)
+        return value
+    try:
+        if name.startswith(('APSO', 'PSO')):
+            draw, loop = get('swarm_draw_ms.median'), get('swarm_loop_ms.median')
+            return (f'floor: seeded draw {draw:.3f} + compiled loop {loop:.3f} = '
+                    f"{draw + loop:.3f} ms (APSO's; the replayed draw order and the BLAS "
+                    'rounding kept), the rest the problem build')
+        if name.startswith('exact QP'):
+            return (f"DAQP {get('qp_daqp_ms.median'):.3f} ms + build "
+                    f"{get('qp_build_ms.median'):.3f} ms of small numpy calls and Python: "
+                    'no floor reached')
+        if name.startswith('lockstep graph'):
+            return (f"4 bare hops {get('graph_floor_ms'):.2f} ms of a "
+                    f"{get('graph_step_ms'):.2f} ms step: the rest is the six nodes' "
+                    f"callbacks on {get('machine.cores'):.0f} cores, no floor reached")
+        if name.startswith(('odometry-to-setpoint', 'same, two busy')):
+            return (f"2 hops of {get('hop_ms.median'):.3f} ms (p50) and 2 callbacks; the "
+                    'tail is the scheduling of the node processes: no floor reached')
+        if name.startswith('in-process 100 s run, with bag'):
+            rate = get('bag_writer_msgs_per_s')
+            floor = get('inprocess_wall_s_per_100s') + RECORDED_PER_100S / rate
+            return (f'floor: the run without a bag + {RECORDED_PER_100S} messages at the '
+                    f"BagWriter's own {rate:.0f} msg/s (alone) = {floor:.2f} s")
+        if name.startswith('improved profile gap'):
+            return ('no floor: the swarm budget (100 x 50); docs/DESIGN.md, issue 16, '
+                    'measures other budgets')
+        if name.startswith('sweep speed-up'):
+            pool = get('sweep.pool_runs_per_min_2w') / get('sweep.runs_per_min_1w')
+            return (f'floor: a multiprocessing pool of 2, no Dask, {pool:.2f}x in the same '
+                    f"run (Dask +{1e3 * get('sweep.dask_overhead_s_per_run'):.0f} ms a run): "
+                    'the two cores, shared with the bench process')
+    except KeyError:
+        return ''
+    return ''
+
+
 def evaluate_targets(results: dict[str, Any]) -> dict[str, dict[str, Any]]:
-    """``{name: {key, value, target, met, status}}`` for :data:`TARGETS`."""
+    """``{name: {key, value, target, met, status, limit}}`` for :data:`TARGETS`; ``limit``
+    says what stops a target that is not met (:func:`_limit`), '' otherwise."""
     out = {}
     for name, path, op, bound, unit in TARGETS:
         value = _lookup(results, path)
         met = value is not None and (value <= bound if op == '<=' else value >= bound)
         verdict = 'not measured' if value is None else 'met' if met else 'not met'
         out[name] = {'key': path, 'value': value, 'target': f'{op} {bound:g} {unit}'.strip(),
-                     'met': met, 'status': verdict}
+                     'met': met, 'status': verdict,
+                     'limit': _limit(name, results) if value is not None and not met else ''}
     return out
 
 
@@ -136,6 +188,9 @@ def format_table(r: dict[str, Any]) -> str:
         lines.append(format_sweep(r['sweep']))
     else:
         lines.append(f"sweep engine: not run (--quick); target {status['sweep.speedup_2w']}")
+    for name, t in r['targets'].items():
+        if t.get('limit'):
+            lines.append(f'not met: {name}: {t["limit"]}')
     m = r['machine']
     for run in (r, busy):
         if not run.get('realtime_graph_ok', True):

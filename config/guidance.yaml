@@ -9,6 +9,7 @@
     envelope.heading_max: 0.7854  # envelope heading barrier: largest heading error from the reference, 0 = off [rad] range 0..3.14 (read-only)
     envelope.munk_max: 0.5  # envelope bound of |u w| and |u v| (Munk moments), 0 = none [m^2/s^2] range 0..100 (read-only)
     envelope.munk_relief: 0.25  # envelope pitch relief f: the Munk bound shrinks linearly from munk_max at |pitch| = (1 - f) pitch_max to 0 at (1 + f) pitch_max, 0 = off [-] range 0..0.95 (read-only)
+    envelope.pitch_lead: 0.6  # lead of the pitch barrier: it acts on pitch + lead x pitch rate, 0 = on the pitch alone [s] range 0..10 (read-only)
     envelope.pitch_max: 0.5236  # pitch envelope on the measured pitch, 0 = off (the paper-faithful combinations); also bounds the predicted pitch [rad] range 0..1.55 (read-only)
     envelope.pitch_rate_gain: 1.0  # pitch envelope barrier gain: largest pitch rate towards the bound per rad of distance [1/s] range 0.001..100 (read-only)
     feedforward: false  # reference-velocity feed-forward between MPC solves (read-only)

@@ -6,7 +6,9 @@ Usage: python scripts/improved_levers.py [--scenario case2_none ...] [--seed 0] 
 
 The envelope levers (heading barrier, pitch relief) were measured on the robustness
 scenarios: ``--scenario robust_current_head robust_current_varying robust_far_reversed
-robust_far_diagonal --only`` with the variants whose names start with ``envelope:``.
+robust_far_diagonal --only`` with the variants whose names start with ``envelope:``; the
+water-current levers (current observer, pitch box, barrier lead) with those whose names
+start with ``current:``, on the robustness and the paper scenarios, seeds 0-2.
 
 Each variant is ``mpc_apso_ntsmc_improved`` (or the exact-QP combination) of
 config/controllers.yaml with some guidance settings replaced: node parameters (``Ts``,
@@ -28,6 +30,8 @@ import numpy as np
 PAPER = {'Ts': 1.0, 'gamma_x': [0.05] * 5, 'pitch_max': 0.0, 'munk_max': 0.0}
 FINAL = {}                                  # the combination as configured
 DV2 = (0.3, 0.2, 0.2, 0.1, 0.1)             # twice the paper's increment bound
+NO_LEAD = {'pitch_lead': 0.0}               # the envelope before session 10
+NO_OBSERVER = {'current_observer': 0.0, 'limits': 'default'}   # its velocity loop
 #: name -> (controller, guidance-node overrides, MpcConfig overrides, velocity overrides)
 VARIANTS = {
     'improved at Ts 1 s (before issue 14)': ('mpc_apso_ntsmc_improved', PAPER, {}, {}),
@@ -61,6 +65,24 @@ VARIANTS = {
     'envelope: heading barrier 60 deg': ('mpc_apso_ntsmc_improved', {'heading_max': 1.0472},
                                          {}, {}),
     'envelope: final': ('mpc_apso_ntsmc_improved', FINAL, {}, {}),
+    # issue 14, session 10: the water current (robustness scenarios, seeds 0-2)
+    'current: before (no observer, box 100 N m, no lead)': (
+        'mpc_apso_ntsmc_improved', NO_LEAD, {}, NO_OBSERVER),
+    'current: pitch box 180 N m only': (
+        'mpc_apso_ntsmc_improved', NO_LEAD, {}, {**NO_OBSERVER, 'limits': 'wide_pitch'}),
+    'current: observer 3 s only': (
+        'mpc_apso_ntsmc_improved', NO_LEAD, {}, {'limits': 'default'}),
+    'current: observer 3 s + box 180 N m': ('mpc_apso_ntsmc_improved', NO_LEAD, {}, {}),
+    'current: observer 1 s + box + lead': (
+        'mpc_apso_ntsmc_improved', FINAL, {}, {'current_observer': 1.0}),
+    'current: observer 5 s + box + lead': (
+        'mpc_apso_ntsmc_improved', FINAL, {}, {'current_observer': 5.0}),
+    'current: observer + box + lead 0.3 s': (
+        'mpc_apso_ntsmc_improved', {'pitch_lead': 0.3}, {}, {}),
+    'current: final (observer 3 s + box 180 N m + lead 0.6 s)': (
+        'mpc_apso_ntsmc_improved', FINAL, {}, {}),
+    'current: final + pitch weight 1': (
+        'mpc_apso_ntsmc_improved', {'gamma_x': [0.2, 0.2, 0.2, 1.0, 0.2]}, {}, {}),
 }
 
 

@@ -35,6 +35,9 @@ LIMITS = {
     'default': None,
     'paper_literal': {'tau_max.pitch': 20.0, 'tau_max.yaw': 20.0,
                       'tau_min.pitch': -20.0, 'tau_min.yaw': -20.0},
+    # the heave pair's whole differential authority, 2 l_z (t_max - t_min) / 2 = 180 N m
+    # (the allocator's priority mode keeps the moment and gives up heave force first)
+    'wide_pitch': {'tau_max.pitch': 180.0, 'tau_min.pitch': -180.0},
 }
 
 
@@ -241,7 +244,8 @@ def node_parameters(scenario: Scenario, controller: Controller,
         for key in ('prediction', 'Ts', 'compute_gap', 'feedforward', 'gamma_x'):
             if key in guid:
                 g[key] = guid.pop(key)
-    for key in ('pitch_max', 'pitch_rate_gain', 'munk_max', 'munk_relief', 'heading_max'):
+    for key in ('pitch_max', 'pitch_rate_gain', 'munk_max', 'munk_relief', 'heading_max',
+                'pitch_lead'):
         if key in guid:                                          # the envelope, any method
             g[f'envelope.{key}'] = float(guid.pop(key))
     if traj['kind'] == 'waypoints':
@@ -261,6 +265,8 @@ def node_parameters(scenario: Scenario, controller: Controller,
         raise ConfigError(f'controller {controller.name}: limits: expected one of '
                           f'{sorted(LIMITS)}, got {limits!r}')
     v.update(LIMITS[limits] or {})
+    if 'current_observer' in vel:
+        v['current_observer.time_constant'] = float(vel.pop('current_observer'))
     if 'rbf_centres' in vel:
         v['rbf.centres'] = vel.pop('rbf_centres')
     if 'linear_zone' in vel:

@@ -8,7 +8,9 @@ envelope acts on the command that leaves the guidance node, with the *measured* 
 * pitch rate: ``q_cmd`` is limited to ``[-k (theta_max + theta), k (theta_max - theta)]``
   (a first-order barrier: with ``q = theta_dot`` at zero roll, a vehicle that follows the
   command cannot cross ``+-theta_max``, and one already outside is commanded back at rate
-  ``k`` times its excess);
+  ``k`` times its excess); with a lead ``T_l`` (``pitch_lead``) the barrier acts on
+  ``theta + T_l q``, the pitch the vehicle reaches while its velocity loop catches up with
+  a rate command it lags;
 * Munk products: ``|u w|`` and ``|u v|`` at most ``uw_max`` (the translational command is
   scaled down, direction kept). The Munk moments ``(Z_wdot - X_udot) u w`` in pitch and
   ``(Y_vdot - X_udot) u v`` in yaw grow with the product; beyond the thrusters' moment
@@ -64,6 +66,10 @@ class PitchEnvelope:
         ``(1 + uw_relief) theta_max``.
     psi_max : float
         Heading barrier: largest ``|ssa(psi - psi_ref)|`` [rad], in [0, pi) (0 = off).
+    pitch_lead : float
+        Lead ``T_l`` [s], >= 0, of the pitch barrier: it acts on ``theta + T_l q`` (measured
+        pitch and pitch rate), so that a vehicle whose velocity loop lags the rate command
+        stops at the bound instead of beyond it (0 = on ``theta`` alone).
     """
 
     theta_max: float = math.radians(30.0)
@@ -72,6 +78,7 @@ class PitchEnvelope:
     uw_max: float = 0.5
     uw_relief: float = 0.0
     psi_max: float = 0.0
+    pitch_lead: float = 0.0
 
     def __post_init__(self) -> None:
         th = self.theta_max
@@ -93,9 +100,12 @@ class PitchEnvelope:
         p = self.psi_max
         if not (isinstance(p, (int, float)) and 0.0 <= p < math.pi):
             raise ValueError(f'psi_max: expected a heading bound in [0, pi) rad, got {p!r}')
+        lead = self.pitch_lead
+        if not (isinstance(lead, (int, float)) and math.isfinite(lead) and lead >= 0.0):
+            raise ValueError(f'pitch_lead: expected a finite lead >= 0 s, got {lead!r}')
 
     def apply(self, v_cmd: ArrayLike, theta: float, psi_error: float = 0.0,
-              psi_dot_ref: float = 0.0) -> NDArray[np.float64]:
+              psi_dot_ref: float = 0.0, q: float = 0.0) -> NDArray[np.float64]:
         """``v_cmd`` [m/s, rad/s] limited by the box and the barriers.
 
         Parameters
@@ -109,6 +119,8 @@ class PitchEnvelope:
             with ``psi_max`` > 0).
         psi_dot_ref : float
             Rate of the reference heading [rad/s] (idem).
+        q : float
+            Measured pitch rate [rad/s] (read only with ``pitch_lead`` > 0).
 
         Raises
         ------
@@ -118,8 +130,9 @@ class PitchEnvelope:
         v = np.asarray(v_cmd, dtype=float)
         if v.shape != (5,) or not np.all(np.isfinite(v)):
             raise ValueError(f'v_cmd: expected 5 finite values, got {v_cmd!r}')
-        if not math.isfinite(theta):
-            raise ValueError(f'theta: expected a finite pitch [rad], got {theta!r}')
+        if not (math.isfinite(theta) and math.isfinite(q)):
+            raise ValueError(f'theta, q: expected a finite pitch [rad] and pitch rate '
+                             f'[rad/s], got {theta!r}, {q!r}')
         vmax = np.asarray(self.v_max)
         out = np.clip(v, -vmax, vmax)
         uw_max = self.uw_max
@@ -142,8 +155,9 @@ class PitchEnvelope:
             r_lo = r_ref - self.rate_gain * (bound + psi_error)
             out[4] = min(max(out[4], r_lo), r_hi, vmax[4])
             out[4] = max(out[4], -vmax[4])
-        q_hi = self.rate_gain * (self.theta_max - theta)
-        q_lo = -self.rate_gain * (self.theta_max + theta)
+        th = theta + self.pitch_lead * q           # the pitch the lag will have reached
+        q_hi = self.rate_gain * (self.theta_max - th)
+        q_lo = -self.rate_gain * (self.theta_max + th)
         out[3] = min(max(out[3], q_lo), q_hi)
         out[3] = min(max(out[3], -vmax[3]), vmax[3])     # the box wins over the barrier
         return out

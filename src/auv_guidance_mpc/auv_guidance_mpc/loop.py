@@ -86,6 +86,9 @@ class GuidanceSettings:
         (:class:`~auv_guidance_mpc.envelope.PitchEnvelope` ``uw_relief``).
     heading_max : float
         Envelope heading barrier: largest heading error [rad] in [0, pi), 0 = off.
+    pitch_lead : float
+        Lead of the envelope's pitch barrier [s], >= 0
+        (:class:`~auv_guidance_mpc.envelope.PitchEnvelope` ``pitch_lead``).
     """
 
     method: str = 'mpc'
@@ -100,13 +103,15 @@ class GuidanceSettings:
     munk_max: float = 0.5
     munk_relief: float = 0.0
     heading_max: float = 0.0
+    pitch_lead: float = 0.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.feedforward, bool):
             raise ValueError(f'feedforward: expected a bool, got {self.feedforward!r}')
         if self.pitch_max != 0.0:        # validated here, not at the first odometry sample
             PitchEnvelope(self.pitch_max, self.pitch_rate_gain, uw_max=self.munk_max,
-                          uw_relief=self.munk_relief, psi_max=self.heading_max)
+                          uw_relief=self.munk_relief, psi_max=self.heading_max,
+                          pitch_lead=self.pitch_lead)
         if self.method not in ('mpc', 'pd'):
             raise ValueError(f"method: expected 'mpc' or 'pd', got {self.method!r}")
         if self.method == 'mpc' and self.profile not in PROFILES:
@@ -167,7 +172,8 @@ class GuidanceLoop:
                                           float(settings.pitch_rate_gain), v_max,
                                           float(settings.munk_max),
                                           float(settings.munk_relief),
-                                          float(settings.heading_max))
+                                          float(settings.heading_max),
+                                          float(settings.pitch_lead))
         self.feedforward = bool(settings.feedforward) and self.mpc is not None
         self.reset()
 
@@ -289,5 +295,5 @@ class GuidanceLoop:
                 v_cmd = v_cmd + jacobian_inverse(eta) @ d_rate
         if self.envelope is not None:
             v_cmd = self.envelope.apply(v_cmd, float(eta[3]), float(ssa(eta[4] - eta_ref[4])),
-                                        float(eta_dot_ref[4]))
+                                        float(eta_dot_ref[4]), float(nu[3]))
         return GuidanceOutput(v_cmd, eta_ref, eta_dot_ref, status)

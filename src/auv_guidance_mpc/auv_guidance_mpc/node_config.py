@@ -69,6 +69,8 @@ PARAMS = (
               'pitch_max, 0 = off [-]', (0.0, 0.95), read_only=True),
     ParamSpec('envelope.heading_max', 0.7854, 'envelope heading barrier: largest heading '
               'error from the reference, 0 = off [rad]', (0.0, 3.14), read_only=True),
+    ParamSpec('envelope.pitch_lead', 0.6, 'lead of the pitch barrier: it acts on pitch + '
+              'lead x pitch rate, 0 = on the pitch alone [s]', (0.0, 10.0), read_only=True),
 )
 
 
@@ -96,4 +98,5 @@ def settings_from_params(cfg: dict) -> GuidanceSettings:
                             pitch_rate_gain=float(cfg['envelope.pitch_rate_gain']),
                             munk_max=float(cfg['envelope.munk_max']),
                             munk_relief=float(cfg['envelope.munk_relief']),
-                            heading_max=float(cfg['envelope.heading_max']))
+                            heading_max=float(cfg['envelope.heading_max']),
+                            pitch_lead=float(cfg['envelope.pitch_lead']))

@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 from auv_dynamics.model import VehicleModel
 from auv_dynamics.params import VehicleParams
 
+from .current_observer import CurrentObserver, CurrentObserverConfig
 from .limits import TauLimits, VelocityControlResult
 from .ntsmc import NtsmcConfig, NtsmcController
 from .pd_inner import PdConfig, VelocityPdController
@@ -24,7 +25,7 @@ from .prefilter import CommandPrefilter
 from .rbf import RbfConfig
 from .smc import SmcConfig, SmcController
 
-__all__ = ['VelocitySettings', 'VelocityLoop', 'STATUS_FIELDS', 'LAWS']
+__all__ = ['VelocitySettings', 'VelocityLoop', 'STATUS_FIELDS', 'NO_CURRENT', 'LAWS']
 
 LAWS = ('ntsmc', 'smc', 'pd')
 
@@ -34,7 +35,10 @@ _STATE_ATTRIBUTES = ('_eps', '_tau_prev', '_x')
 
 #: Labelled fields of the velocity-controller status message (sizes in brackets).
 STATUS_FIELDS = ('stamp', 'error[5]', 's[5]', 'eps[5]', 'disturbance_estimate[5]',
-                 'rbf_weight_norm', 'saturated[5]', 'v_ref[5]', 'stale')
+                 'rbf_weight_norm', 'saturated[5]', 'v_ref[5]', 'current_estimate[3]', 'stale')
+
+#: ``current_estimate`` of a loop without a current observer (not estimated).
+NO_CURRENT = (float('nan'),) * 3
 
 
 @dataclass(frozen=True)
@@ -57,6 +61,10 @@ class VelocitySettings:
         Time constant of the command prefilter [s]; 0 passes the held command through.
     dt : float
         Step assumed for the first sample [s].
+    current_observer : CurrentObserverConfig or None
+        Water-current estimate for the NTSMC's model terms
+        (:mod:`~auv_velocity_ntsmc.current_observer`); None = off (spec 7.5: the terms at
+        the ground velocity). NTSMC only.
     """
 
     law: str = 'ntsmc'
@@ -68,10 +76,14 @@ class VelocitySettings:
     limits: TauLimits = field(default_factory=TauLimits)
     prefilter_tf: float = 0.25
     dt: float = 0.01
+    current_observer: CurrentObserverConfig | None = None
 
     def __post_init__(self) -> None:
         if self.law not in LAWS:
             raise ValueError(f'law: expected one of {LAWS}, got {self.law!r}')
+        if self.current_observer is not None and self.law != 'ntsmc':
+            raise ValueError(f'current_observer: only the ntsmc law has model terms to '
+                             f'correct, got law {self.law!r}')
         if not (np.isfinite(self.prefilter_tf) and self.prefilter_tf >= 0.0):
             raise ValueError(f'prefilter_tf: expected a time >= 0 s, got {self.prefilter_tf}')
         if not (np.isfinite(self.dt) and self.dt > 0.0):
@@ -102,12 +114,18 @@ class VelocityLoop:
         self.settings = settings
         self.controller = build_controller(settings)
         self.prefilter = CommandPrefilter(settings.prefilter_tf)
+        self.observer = (None if settings.current_observer is None else
+                         CurrentObserver(VehicleModel(settings.nominal),
+                                         settings.current_observer))
         self.reset()
 
     def reset(self) -> None:
-        """Zero the controller state, the prefilter and the stamp history."""
+        """Zero the controller state, the prefilter, the current estimate and the stamp
+        history."""
         self.controller.reset()
         self.prefilter.reset()
+        if self.observer is not None:
+            self.observer.reset()
         self._last_ns: int | None = None
         self._last: tuple[NDArray[np.float64], dict] | None = None
 
@@ -121,10 +139,11 @@ class VelocityLoop:
             The law, the nominal model or the RBF structure differ: those need a restart.
         """
         old = self.settings
-        if (settings.law, settings.nominal, settings.rbf.enabled, settings.rbf.n) != (
-                old.law, old.nominal, old.rbf.enabled, old.rbf.n):
-            raise ValueError('retune: law, nominal model and RBF structure are fixed while '
-                             'running')
+        if (settings.law, settings.nominal, settings.rbf.enabled, settings.rbf.n,
+                settings.current_observer) != (old.law, old.nominal, old.rbf.enabled,
+                                               old.rbf.n, old.current_observer):
+            raise ValueError('retune: law, nominal model, RBF structure and current observer '
+                             'are fixed while running')
         new = build_controller(settings)
         for name in _STATE_ATTRIBUTES:
             if hasattr(self.controller, name):
@@ -141,10 +160,12 @@ class VelocityLoop:
         operator pausing a teleop): the next sample steps with the configured ``dt`` instead
         of the gap, the prefilter restarts from the measured velocity ``nu`` (no step in the
         reference), the error integral and the anti-windup memory are cleared; the RBF
-        weights (the learned disturbance) and the gains are kept."""
+        weights (the learned disturbance), the current estimate and the gains are kept."""
         self._last_ns = None
         self._last = None
         self.prefilter.reset(nu)
+        if self.observer is not None:
+            self.observer.restart()
         if hasattr(self.controller, '_eps'):
             self.controller._eps = np.zeros_like(self.controller._eps)
         if hasattr(self.controller, '_tau_prev'):
@@ -165,11 +186,20 @@ class VelocityLoop:
             raise ValueError(f'stamp: {ns} ns is older than the last sample {self._last_ns} ns')
         dt = self.settings.dt if self._last_ns is None else (ns - self._last_ns) * 1e-9
         v_ref, v_ref_dot = self.prefilter.step(dt, v_cmd)
-        res: VelocityControlResult = self.controller.step(dt, eta, nu, v_ref, v_ref_dot)
+        if self.observer is None:
+            res: VelocityControlResult = self.controller.step(dt, eta, nu, v_ref, v_ref_dot)
+            current: tuple[float, ...] | NDArray[np.float64] = NO_CURRENT
+        else:
+            nu_c = self.observer.update(dt, eta, nu)
+            assert isinstance(self.controller, NtsmcController)   # VelocitySettings checks
+            res = self.controller.step(dt, eta, nu, v_ref, v_ref_dot, current_body=nu_c)
+            self.observer.applied(res.tau)
+            current = self.observer.current_ned.copy()
         self._last_ns = ns
         status = {'stamp': ns * 1e-9, 'error': res.e, 's': res.s, 'eps': res.eps,
                   'disturbance_estimate': res.disturbance_estimate,
                   'rbf_weight_norm': res.rbf_weight_norm,
-                  'saturated': res.saturated.astype(float), 'v_ref': v_ref, 'stale': 0.0}
+                  'saturated': res.saturated.astype(float), 'v_ref': v_ref,
+                  'current_estimate': current, 'stale': 0.0}
         self._last = (res.tau, status)
         return self._last

@@ -15,6 +15,7 @@ from auv_dynamics.params import DOF_NAMES, load_vehicle_file
 from auv_msgs_py.navigation import navigation_params, TIMEOUT_PERIODS
 from auv_msgs_py.params import ParamSpec
 
+from .current_observer import CurrentObserverConfig
 from .limits import TauLimits
 from .loop import LAWS, VelocitySettings
 from .ntsmc import NtsmcConfig
@@ -124,6 +125,12 @@ PARAMS = (
               ('1/s^4 with rbf.signal rho_s, 1/s^2 with error',) * 5),
     ParamSpec('rbf.lambda_sigma', _RB.lambda_sigma, 'RBF sigma-modification leakage [1/s]',
               (0.0, 100.0)),
+    ParamSpec('current_observer.time_constant', 0.0, 'time constant of the water-current '
+              "estimate the NTSMC's model terms use (ntsmc only; 0 = off: the terms at the "
+              'ground velocity, spec 7.5; the improved combination: '
+              f'{CurrentObserverConfig().time_constant:g}) [s]', (0.0, 1e3), read_only=True),
+    ParamSpec('current_observer.max_speed', CurrentObserverConfig().max_speed,
+              'bound of the estimated current [m/s]', (1e-3, 20.0), read_only=True),
 )
 
 #: Parameters that may change while the node runs (gains; swapped in after validation).
@@ -192,4 +199,7 @@ def settings_from_params(cfg: dict[str, Any], vehicle_file: str) -> VelocitySett
                       kappa=_vec(cfg, 'smc.kappa'), phi=cfg['smc.phi'], limits=limits),
         pd=PdConfig(K_Pv=_vec(cfg, 'pd.kp'), K_Dv=_vec(cfg, 'pd.kd'), limits=limits),
         rbf=rbf_config(cfg),
-        prefilter_tf=cfg['prefilter_tf'], dt=cfg['dt'])
+        prefilter_tf=cfg['prefilter_tf'], dt=cfg['dt'],
+        current_observer=None if cfg['current_observer.time_constant'] == 0.0 else
+        CurrentObserverConfig(float(cfg['current_observer.time_constant']),
+                              float(cfg['current_observer.max_speed'])))

@@ -18,7 +18,10 @@ and the law is continuous. On ``s = 0``: ``eps_dot = -sig(delta eps)^(beta/alpha
 
 The labels (7.2a)-(7.2e) are this module's names for the unnumbered equations of spec 7.2.
 The nominal terms ``C_hat, D_hat`` are evaluated at the measured ground velocity (7.5); the
-difference to the water-relative velocity of the truth is part of ``Theta``. ``Theta_hat``
+difference to the water-relative velocity of the truth is part of ``Theta``. With a current
+estimate (``step(..., current_body=nu_c)``, the improved velocity loop's
+:class:`~auv_velocity_ntsmc.current_observer.CurrentObserver`) they are evaluated at
+``nu - nu_c`` instead; the rate of ``nu_c`` in the body frame stays in ``Theta``. ``Theta_hat``
 comes from :class:`~auv_velocity_ntsmc.rbf.RbfCompensator` (7.3) when configured.
 
 Discrete time (``step`` with ``dt``): the output at ``t_n`` uses the state at ``t_n``; ``eps``
@@ -326,8 +329,8 @@ class NtsmcController:
 
     # -- runtime -------------------------------------------------------------------------------
     def step(self, dt: float, eta: ArrayLike, nu: ArrayLike, v_d: ArrayLike,
-             v_d_dot: ArrayLike, tau_applied: ArrayLike | None = None
-             ) -> VelocityControlResult:
+             v_d_dot: ArrayLike, tau_applied: ArrayLike | None = None,
+             current_body: NDArray[np.float64] | None = None) -> VelocityControlResult:
         """Compute the generalised force for this step, then advance ``eps`` and the weights.
 
         Parameters
@@ -347,6 +350,11 @@ class NtsmcController:
             given, DOF j also counts as saturated when it differs from that ``tau`` by more
             than 1e-6 (thruster saturation, spec 4.4 step 4; one step late, since the
             allocator runs after this call). Default ``None``: the box saturation alone.
+        current_body : ndarray, shape (5,), optional
+            Estimated water current in the body frame ``nu_c`` [m/s] (finite; from
+            :class:`~auv_velocity_ntsmc.current_observer.CurrentObserver`): the model terms
+            ``C_hat, D_hat`` are then evaluated at ``nu - nu_c``. Default ``None``: at
+            ``nu`` (spec 7.5).
 
         Returns
         -------
@@ -366,10 +374,11 @@ class NtsmcController:
             rbf_gamma, w_max = rbf._gamma, rbf.config.w_max
         else:
             h, w, rbf_gamma, leak, project, w_max, error_signal = self._no_rbf
+        nu_model = nu if current_body is None else nu - current_body
         tau, tau_c, theta_hat, w_norm, saturated, eps_next, w_next = law_kernel(
-            self.nominal._coef, self._gains, self._p, cfg.linear_zone, dt, eta, nu, v_d_dot,
-            e, s, np.tanh(arg), eps, check, prev, applied, rbf is not None, h, w, rbf_gamma,
-            leak, project, w_max, error_signal)
+            self.nominal._coef, self._gains, self._p, cfg.linear_zone, dt, eta, nu_model,
+            v_d_dot, e, s, np.tanh(arg), eps, check, prev, applied, rbf is not None, h, w,
+            rbf_gamma, leak, project, w_max, error_signal)
         self._tau_prev = tau
         self._eps = eps_next
         if rbf is not None:

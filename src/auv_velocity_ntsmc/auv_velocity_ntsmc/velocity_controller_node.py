@@ -268,7 +268,8 @@ class VelocityControllerNode(Node):
         self.pub_status.publish(cv.status_to_msg({
             'stamp': ns * 1e-9, 'error': nan5, 's': nan5, 'eps': nan5,
             'disturbance_estimate': nan5, 'rbf_weight_norm': float('nan'),
-            'saturated': np.zeros(5), 'v_ref': nan5, 'stale': float(self.stale),
+            'saturated': np.zeros(5), 'v_ref': nan5,
+            'current_estimate': np.full(3, np.nan), 'stale': float(self.stale),
             **self.roll_monitor.fields()}))
 
     def diagnostics(self) -> dict:

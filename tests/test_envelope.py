@@ -176,3 +176,20 @@ def test_heading_is_held_in_a_strong_head_current():
     assert mae['psi'] < 0.15, mae           # measured 0.04 over 100 s; 2.06 without
     assert mae['x'] < 1.0 and mae['y'] < 1.0, mae   # 0.28 / 0.29; 2.8 / 5.1 without
     assert theta_max <= TH + 0.02, theta_max
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('seed', [0, 1])
+def test_pitch_and_track_are_held_in_a_time_varying_current(seed):
+    """Gauss-Markov current (mean 0.3 m/s, 10 m off the helix): with the NTSMC's model
+    terms at the ground velocity and the +-100 N m box the vehicle pitched to 0.66-0.69 rad
+    (seeds 0-2; 0.52 allowed) and kept x / y MAE of 0.49-0.75 / 0.44-0.52 m over 20-100 s;
+    the current observer, the heave pair's whole pitch authority and the barrier's lead
+    hold the envelope (issue 14, docs/DESIGN.md)."""
+    from tracking_util import tracking_mae
+
+    mae, theta_max, lost = tracking_mae('robust_current_varying', 'mpc_apso_ntsmc_improved',
+                                        seed=seed)
+    assert not lost
+    assert theta_max <= TH, theta_max
+    assert mae['x'] < 0.3 and mae['y'] < 0.3, mae

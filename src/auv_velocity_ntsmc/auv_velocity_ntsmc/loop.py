@@ -136,7 +136,8 @@ class VelocityLoop:
         Raises
         ------
         ValueError
-            The law, the nominal model or the RBF structure differ: those need a restart.
+            The law, the nominal model, the RBF structure or the current observer differ:
+            those need a restart.
         """
         old = self.settings
         if (settings.law, settings.nominal, settings.rbf.enabled, settings.rbf.n,

@@ -66,7 +66,12 @@ def lookup(data: dict, path: str):
 
 
 def summary(results: dict) -> dict:
-    """The part of ``bench.json`` the block renders (what it embeds)."""
+    """The part of ``bench.json`` the block renders (what it embeds); the targets are judged
+    again from the run's own figures (:func:`auv_bringup.bench_report.evaluate_targets`), so
+    the block states today's targets and what stops them."""
+    from auv_bringup.bench_report import evaluate_targets
+
+    results = {**results, 'targets': evaluate_targets(results)}
     m = results['machine']
     return {'git_commit': results['git_commit'], 'created_utc': results['created_utc'],
             'cpu_model': m['cpu_model'], 'cores': m['cores'],

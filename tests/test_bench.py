@@ -137,7 +137,12 @@ def test_a_target_not_met_names_what_stops_it_from_the_same_run():
     assert 'DAQP 0.030 ms + build 0.220 ms' in got['exact QP step, median']['limit']
     floor = 1.5 + (11 * 10_001 + 2) / 50_000.0                          # 3.7 s
     assert f'= {floor:.2f} s' in got['in-process 100 s run, with bag']['limit']
-    assert got['in-process 100 s run, no bag']['limit'] == ''
+    assert got['in-process 100 s run, no bag']['limit'] == ''      # met (1.5 s)
+    results.update(inprocess_wall_s_per_100s=2.5, plant_step_us={'median': 15.0},
+                   velocity_step_us={'median': 40.0})
+    parts = 10_000 * 55.0e-6 + 100 * 1.3e-3                            # 0.68 s
+    assert f'= {parts:.2f} s per 100 s' in evaluate_targets(results)[
+        'in-process 100 s run, no bag']['limit']
     assert '1.65x' in got['sweep speed-up, 2 Dask workers / 1']['limit']   # 99 / 60
     assert '+4 ms' in got['sweep speed-up, 2 Dask workers / 1']['limit']
     # a figure missing: no limit is made up, and a target not measured has none

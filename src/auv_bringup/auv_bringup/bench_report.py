@@ -5,8 +5,8 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ['BUSY', 'BUSY_KEY', 'RECORDED_PER_100S', 'SPEEDUP_TARGET', 'TARGETS',
-           'evaluate_targets', 'format_table']
+__all__ = ['BUSY', 'BUSY_KEY', 'RECORDED_PER_100S', 'SPEEDUP_TARGET', 'STEPS_PER_100S',
+           'TARGETS', 'evaluate_targets', 'format_table']
 
 #: Processes spinning on the CPU during the second real-time latency run (issue 16: 'idle and
 #: with two busy processes'), and the key of that run in ``bench.json``.
@@ -51,6 +51,9 @@ def _lookup(results: dict[str, Any], path: str) -> float | None:
 #: 10,001 steps, the manifest and the armed flag.
 RECORDED_PER_100S = 11 * 10_001 + 2
 
+#: Plant and velocity-loop steps per 100 s of scenario at the 10 ms step.
+STEPS_PER_100S = 10_000
+
 
 def _limit(name: str, r: dict[str, Any]) -> str:
     """What stops a target that is not met, from the figures of the same run: a measured
@@ -78,6 +81,14 @@ def _limit(name: str, r: dict[str, Any]) -> str:
         if name.startswith(('odometry-to-setpoint', 'same, two busy')):
             return (f"2 hops of {get('hop_ms.median'):.3f} ms (p50) and 2 callbacks; the "
                     'tail is the scheduling of the node processes: no floor reached')
+        if name.startswith(('in-process real-time factor', 'in-process 100 s run, no bag')):
+            plant, law = get('plant_step_us.median'), get('velocity_step_us.median')
+            solve = get('guidance_step_ms.apso.median')
+            parts = STEPS_PER_100S * (plant + law) * 1e-6 + 100.0 * solve * 1e-3
+            return (f'the parts measured alone: {STEPS_PER_100S} plant steps of {plant:.1f} us '
+                    f'and velocity-law steps of {law:.1f} us, 100 APSO solves of {solve:.3f} '
+                    f'ms = {parts:.2f} s per 100 s; the rest is the runner, the allocation, '
+                    'the disturbance and the Python between them: no floor reached')
         if name.startswith('in-process 100 s run, with bag'):
             rate = get('bag_writer_msgs_per_s')
             floor = get('inprocess_wall_s_per_100s') + RECORDED_PER_100S / rate

@@ -20,8 +20,9 @@ with ``n`` the nominal non-inertial forces, ``m`` the translational inertia and
 ``d' = d_lin + 2 d_quad max(|nu_r|, v_min)`` the slope of the damping (floored, see
 :class:`CurrentObserverConfig`), so ``m / d' r`` is the change of
 the relative velocity that explains ``r`` (``d a_model / d nu_c = M^-1 d n / d nu_r``, whose
-diagonal is ``d' / m``). ``T`` is the observer's time constant: with the nominal model right
-and a constant current, the estimate error decays as ``exp(-t / T)``. ``tau_{n-1}`` is the
+diagonal is ``d' / m``). ``T`` is the observer's time constant: with the nominal model right,
+a constant current and ``|nu_r|`` above the floor, the estimate error decays about as
+``exp(-t / T)`` (slower below the floor, where the step is smaller). ``tau_{n-1}`` is the
 controller's own previous output (what the allocator is asked for). What the nominal model
 gets wrong (mass and damping errors, an unmodelled force) is read as a current, bounded by
 ``max_speed``; the RBF compensator and the sliding-mode terms still act on the rest.

@@ -85,10 +85,11 @@ LIBRARY_MODULES = sorted(
     f'{p.parent.name}.{p.stem}' for pkg in PACKAGES if pkg != 'auv_msgs_py'
     for p in (ROOT / 'src' / pkg / pkg).glob('*.py')
     # ROS-side tools of auv_bringup (they start processes or serialize with rclpy; run_trace
-    # is the in-process runner's in-memory bag, keyed by the message builders it mirrors):
+    # is the in-process runner's in-memory bag and bag_encoders its CDR, both keyed by the
+    # message builders they mirror):
     if not p.stem.endswith('_node') and p.stem not in ('__init__', 'launcher', 'inprocess',
                                                         'replay', 'run', 'paper', 'bench',
-                                                        'run_trace'))
+                                                        'run_trace', 'bag_encoders'))
 
 
 @pytest.mark.parametrize('module', LIBRARY_MODULES)

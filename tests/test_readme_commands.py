@@ -63,16 +63,13 @@ def test_the_by_hand_commands_run_a_graph(tmp_path):
     procs = []
     setpoints, stamps = [], []
     try:
-        for k, line in enumerate(by_hand_lines()):
-            cmd = f'source "{ROOT}/env.sh" && exec {shlex.join(installed_command(line))}'
-            log = open(tmp_path / f'node{k}.log', 'w')  # noqa: SIM115 (closed at process end)
-            procs.append(subprocess.Popen(['bash', '-c', cmd], cwd=ROOT, env=ros_env(),
-                                          stdout=log, stderr=subprocess.STDOUT,
-                                          start_new_session=True))
         with ros_context() as ctx:
             from rclpy.executors import SingleThreadedExecutor
             from rclpy.node import Node
 
+            # the observer subscribes before the nodes start: the plant starts stepping at
+            # its first odometry subscriber, so an observer that came later missed the
+            # first samples (192 of 201 seen once on a loaded machine)
             node = Node('readme_observer', context=ctx)
             node.create_subscription(cv.JointState, '/auv/thrusters/setpoint',
                                      lambda m: setpoints.append(cv.thrust_from_msg(m)[0]),
@@ -80,6 +77,12 @@ def test_the_by_hand_commands_run_a_graph(tmp_path):
             node.create_subscription(cv.Odometry, '/auv/odometry',
                                      lambda m: stamps.append(cv.odometry_from_msg(m)[0]),
                                      qos_for('/auv/odometry'))
+            for k, line in enumerate(by_hand_lines()):
+                cmd = f'source "{ROOT}/env.sh" && exec {shlex.join(installed_command(line))}'
+                log = open(tmp_path / f'node{k}.log', 'w')  # noqa: SIM115 (closed at exit)
+                procs.append(subprocess.Popen(['bash', '-c', cmd], cwd=ROOT, env=ros_env(),
+                                              stdout=log, stderr=subprocess.STDOUT,
+                                              start_new_session=True))
             ex = SingleThreadedExecutor(context=ctx)
             ex.add_node(node)
             ok = spin_until(node, ex, lambda: stamps and max(stamps) >= 2_000_000_000

@@ -4,7 +4,9 @@ tests/data/reference_results.npz was written by scripts/reference_results.py at 
 before any speed-up, and rewritten at the commit it records (``__commit__``) only where a
 change was meant to change numbers: at 7a66b48 the 10 s run of ``mpc_apso_ntsmc_improved``
 (the heading barrier and pitch relief of 7ce8c8d; the other 43 arrays came out equal to the
-bit); this test recomputes every array and requires
+bit), and at 308501b its velocity loop and its 10 s run again (the current observer, the
++-180 N m pitch box and the barrier lead of 889e8c9; the other 42 arrays came out equal to
+the bit); this test recomputes every array and requires
 equality to round-off: for each array ``max |new - ref| <= RTOL * max(max |ref|, 1)``
 (integer-valued entries such as iteration counts and boolean flags then match exactly,
 since a difference of 1 would exceed the bound). Compiled kernels may round differently

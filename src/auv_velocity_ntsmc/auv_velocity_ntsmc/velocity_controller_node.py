@@ -7,7 +7,8 @@ or for every odometry sample with the newest fresh command (``command_mode: late
     ``/auv/wrench_cmd`` (``WrenchStamped``, ``base_link_frd`` [N, N m]) and
     ``/auv/velocity_controller/status`` (labelled ``Float64MultiArray``: stamp, velocity
     error, sliding variable, error integral, RBF disturbance estimate [N, N m], weight norm,
-    saturation flags, filtered reference, stale, roll of the sample and largest |roll| seen).
+    saturation flags, filtered reference, water-current estimate [m/s, NED; NaN without the
+    current observer], stale, roll of the sample and largest |roll| seen).
 
 Command modes. ``stamp``: the guidance answers every odometry sample with a command of the
 same stamp, so pairing by stamp makes the loop deterministic (lockstep) and adds no delay.

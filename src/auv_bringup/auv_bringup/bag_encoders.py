@@ -130,39 +130,35 @@ def encode_odometry(ns: int, eta: ArrayLike, nu: ArrayLike, frame_id: str = WORL
     return st.pack(_CDR_LE, sec, nsec, *consts, *position, *quaternion, *twist)
 
 
-def _stamped_layout(kind: str, frame_id: str) -> tuple[struct.Struct, tuple[Any, ...]]:
-    """``TwistStamped`` / ``WrenchStamped``: header then six float64."""
-    key = (kind, frame_id)
+def _stamped6(ns: int, frame_id: str, values: tuple[float, ...]) -> bytes:
+    """``TwistStamped`` / ``WrenchStamped`` (the same layout): header, then six float64."""
+    key = ('stamped6', frame_id)
     if key not in _CACHE:
         lay = _Layout()
         head = _header(lay, frame_id)
         lay.scalar('d', 6)
         _CACHE[key] = (lay.compile(), head)
-    return _CACHE[key]
+    st, consts = _CACHE[key]
+    sec, nsec = divmod(int(ns), _NS)
+    return st.pack(_CDR_LE, sec, nsec, *consts, *values)
 
 
 def encode_twist(ns: int, nu: ArrayLike, frame_id: str = BODY_FRAME) -> bytes:
     """CDR of :func:`auv_msgs_py.conversions.twist_to_msg` (roll rate 0)."""
-    st, consts = _stamped_layout('twist', frame_id)
     u, v, w, q, r = np.asarray(nu, dtype=float).tolist()
-    sec, nsec = divmod(int(ns), _NS)
-    return st.pack(_CDR_LE, sec, nsec, *consts, u, v, w, 0.0, q, r)
+    return _stamped6(ns, frame_id, (u, v, w, 0.0, q, r))
 
 
 def encode_current(ns: int, current_ned: ArrayLike) -> bytes:
     """CDR of :func:`auv_msgs_py.conversions.current_to_msg` (angular part zero)."""
-    st, consts = _stamped_layout('twist', WORLD_FRAME)
     x, y, z = np.asarray(current_ned, dtype=float).tolist()
-    sec, nsec = divmod(int(ns), _NS)
-    return st.pack(_CDR_LE, sec, nsec, *consts, x, y, z, 0.0, 0.0, 0.0)
+    return _stamped6(ns, WORLD_FRAME, (x, y, z, 0.0, 0.0, 0.0))
 
 
 def encode_wrench(ns: int, tau: ArrayLike, frame_id: str = BODY_FRAME) -> bytes:
     """CDR of :func:`auv_msgs_py.conversions.wrench_to_msg` (roll moment 0)."""
-    st, consts = _stamped_layout('wrench', frame_id)
     x, y, z, m, n = np.asarray(tau, dtype=float).tolist()
-    sec, nsec = divmod(int(ns), _NS)
-    return st.pack(_CDR_LE, sec, nsec, *consts, x, y, z, 0.0, m, n)
+    return _stamped6(ns, frame_id, (x, y, z, 0.0, m, n))
 
 
 def _thrust_layout(names: tuple[str, ...], size: int) -> tuple[struct.Struct, tuple[Any, ...]]:

@@ -40,7 +40,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auv_dynamics.kinematics import rotation_kernel
-from auv_dynamics.model import forces_kernel, VehicleModel
+from auv_dynamics.model import current_body_kernel, forces_kernel, VehicleModel
 
 __all__ = ['CurrentObserverConfig', 'CurrentObserver']
 
@@ -76,13 +76,6 @@ class CurrentObserverConfig:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
                 raise ValueError(f'{name}: expected a finite value > 0, got {value!r}')
-
-
-def _body(eta: NDArray[np.float64], current_ned: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``nu_c = [R^T v_c; 0; 0]`` (5,)."""
-    out = np.zeros(5)
-    out[:3] = rotation_kernel(float(eta[3]), float(eta[4])).T @ current_ned
-    return out
 
 
 class CurrentObserver:
@@ -122,7 +115,8 @@ class CurrentObserver:
         cfg = self.config
         if self._prev is not None:
             (eta0, nu0), tau0 = self._prev, self._tau
-            c0, c1 = _body(eta0, self.current_ned), _body(eta, self.current_ned)
+            c0, c1 = (current_body_kernel(eta0, self.current_ned),
+                      current_body_kernel(eta, self.current_ned))
             nu_r0 = 0.5 * (nu0 + nu - c0 - c1)         # midpoint of the step: second order
             a_model = (tau0 - forces_kernel(self._coef, eta0, nu_r0)) / self._m \
                 + (c1 - c0) / dt
@@ -137,7 +131,7 @@ class CurrentObserver:
             self.current_ned = current
         self._prev = (eta.copy(), nu.copy())
         self._tau = np.zeros(5)                 # until applied() tells
-        return _body(eta, self.current_ned)
+        return current_body_kernel(eta, self.current_ned)
 
     def applied(self, tau: NDArray[np.float64]) -> None:
         """The force the controller asked for at the last sample [N, N m] (5,)."""

@@ -67,7 +67,7 @@ from auv_msgs_py.navigation import derived_timeout, RollMonitor
 from auv_msgs_py.node_main import run_node, StartupError
 from auv_msgs_py.params import declare, values
 from auv_msgs_py.qos import odometry_qos, publisher, subscription
-from auv_velocity_ntsmc.loop import VelocityLoop
+from auv_velocity_ntsmc.loop import NO_CURRENT, VelocityLoop
 from auv_velocity_ntsmc.node_config import command_mode, PARAMS, settings_from_params, TUNABLE
 
 _KEEP = 20   # unmatched samples kept while waiting for their partner
@@ -270,7 +270,7 @@ class VelocityControllerNode(Node):
             'stamp': ns * 1e-9, 'error': nan5, 's': nan5, 'eps': nan5,
             'disturbance_estimate': nan5, 'rbf_weight_norm': float('nan'),
             'saturated': np.zeros(5), 'v_ref': nan5,
-            'current_estimate': np.full(3, np.nan), 'stale': float(self.stale),
+            'current_estimate': NO_CURRENT, 'stale': float(self.stale),
             **self.roll_monitor.fields()}))
 
     def diagnostics(self) -> dict:

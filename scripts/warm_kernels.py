@@ -45,6 +45,11 @@ def warm_guidance() -> None:
     model.quadratic_cost(np.eye(5), np.zeros(5), np.ones(5), np.zeros((3, 5)), np.ones(5),
                          np.ones(5))
     model.constraints(np.zeros(5), np.zeros(5), np.ones(5), np.ones(5), 1.0)
+    # a whole exact step: the preview's yaw kernel and the violation kernel
+    from auv_guidance_mpc.mpc import MpcGuidance, profile_config
+    from auv_guidance_mpc.trajectories import Case1Helix
+
+    MpcGuidance(profile_config('qp')[0]).step(0.0, np.zeros(5), np.zeros(5), Case1Helix())
 
 
 def warm_swarm() -> None:

@@ -505,3 +505,109 @@ def test_libraries_do_not_import_ros():
     done = subprocess.run([sys.executable, '-c', code], cwd=root, capture_output=True,
                           text=True, timeout=60)
     assert done.returncode == 0, done.stderr
+
+
+def _numpy_preview(reference, t, psi, Ts, Np):
+    """The preview as numpy computed it before the kernel (the oracle of its bits)."""
+    ref = np.array(reference.eta(t + Ts * np.arange(1, Np + 1, dtype=float)), dtype=float)
+    seq = ref[:, 4]
+    if not np.all(np.abs(seq[1:] - seq[:-1]) < np.pi):
+        seq = np.unwrap(seq)
+    ref[:, 4] = psi + ssa(seq[0] - psi) + (seq - seq[0])
+    return ref
+
+
+def test_preview_and_reference_equal_the_numpy_formula_bit_for_bit():
+    class WrappedCurve(Case2Curve):
+        def _eta(self, t):
+            out = super()._eta(t)
+            out[:, 4] = ssa(50.0 * out[:, 4])        # jumps of 2 pi inside some previews
+            return out
+
+    rng = np.random.default_rng(5)
+    guidance = MpcGuidance(MpcConfig(solver='qp'))
+    cfg = guidance.config
+    jumps = 0
+    for ref in (Case1Helix(), Case2Curve(), WrappedCurve()):
+        for _ in range(60):
+            t, psi = float(rng.uniform(0, 200)), float(rng.uniform(-np.pi, np.pi))
+            preview, at_t = guidance._preview(ref, t, psi)
+            expected = _numpy_preview(ref, t, psi, cfg.Ts, cfg.Np)
+            assert np.array_equal(preview, expected)
+            assert np.array_equal(at_t, ref.eta(t))
+            seq = ref.eta(t + cfg.Ts * np.arange(1, cfg.Np + 1))[:, 4]
+            jumps += not np.all(np.abs(np.diff(seq)) < np.pi)
+    assert jumps > 10                                   # the unwrap branch ran too
+
+    class Broken(Case1Helix):
+        def _eta(self, t):
+            out = super()._eta(t)
+            out[3, 0] = np.nan
+            return out
+    with pytest.raises(ValueError, match='finite'):
+        guidance._preview(Broken(), 1.0, 0.0)
+
+
+def test_violation_is_the_numpy_maximum_of_the_box_and_row_excesses():
+    rng = np.random.default_rng(8)
+    model = IncrementalModel(1.0, 10, 4)
+    for k in range(200):
+        eta, v_prev = rng.normal(0, 0.3, 5), rng.normal(0, 0.3, 5)
+        cons = model.constraints(eta, v_prev, DV_MAX, V_MAX, 0.3)
+        x = rng.normal(0, 0.2, cons.lb.shape)
+        if k % 50 == 0:
+            x[k % x.size] = np.nan
+        s = cons.A @ x
+        expected = float(np.max([np.max(cons.lb - x), np.max(x - cons.ub), 0.0,
+                                 np.max(cons.lower - s), np.max(s - cons.upper)]))
+        got = cons.violation(x)
+        assert (np.isnan(got) and np.isnan(expected)) or got == expected
+    with pytest.raises(ValueError, match='dU: expected shape'):
+        cons.violation(np.zeros(3))
+
+
+def test_drawing_ahead_replays_the_solves_of_drawing_at_each_solve():
+    """draw_ahead changes when the uniforms are drawn, not which: the same seed gives the same
+    solves, bit for bit, over a sequence of problems."""
+    def fit(X):
+        return np.sum((X - 0.3) ** 2, axis=1) + 0.1 * X[:, 0]
+
+    cfg = PsoConfig(n_particles=20, n_iter=15)
+    now = ParticleSwarm(cfg, np.random.default_rng(7))
+    ahead = ParticleSwarm(cfg, np.random.default_rng(7), draw_ahead=4)
+    lb, ub = -np.ones(4), np.ones(4)
+    for k in range(5):
+        a = now.minimize(fit, lb, ub, x0=np.full(4, 0.1 * k))
+        b = ahead.minimize(fit, lb, ub, x0=np.full(4, 0.1 * k))
+        assert np.array_equal(a.x, b.x) and a.cost == b.cost
+    ahead.wait_for_draw()
+    with pytest.raises(ValueError, match='draws ahead for 4-dimensional problems'):
+        ahead.minimize(fit, -np.ones(3), np.ones(3))
+    for bad in (0, -2, 2.5, True):
+        with pytest.raises(ValueError, match='draw_ahead'):
+            ParticleSwarm(cfg, np.random.default_rng(7), draw_ahead=bad)
+
+
+def test_a_forked_child_refuses_a_swarm_drawn_ahead_in_its_parent():
+    import os
+
+    swarm = ParticleSwarm(PsoConfig(n_particles=4, n_iter=2), np.random.default_rng(0),
+                          draw_ahead=2)
+    swarm.wait_for_draw()
+    read, write = os.pipe()
+    pid = os.fork()
+    if pid == 0:                                        # the child: report and leave at once
+        try:
+            swarm.minimize(lambda X: np.sum(X * X, axis=1), -np.ones(2), np.ones(2))
+            os.write(write, b'solved')
+        except RuntimeError as exc:
+            os.write(write, str(exc).encode()[:200])
+        finally:
+            os._exit(0)
+    os.close(write)
+    with os.fdopen(read) as pipe:
+        said = pipe.read()
+    os.waitpid(pid, 0)
+    assert 'a forked child cannot use this swarm' in said
+    # the parent's swarm still works
+    assert swarm.minimize(lambda X: np.sum(X * X, axis=1), -np.ones(2), np.ones(2)).success

@@ -20,6 +20,7 @@ import math
 import time
 from typing import Any
 
+from numba import njit
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -39,6 +40,27 @@ PREDICTIONS = ('frozen', 'rollout')
 SOLVERS = ('apso', 'pso', 'qp')
 ANCHORS = ('measured', 'command')
 _TINY = 1e-12
+
+
+@njit(cache=True)
+def preview_yaw_kernel(both: NDArray[np.float64], psi: float) -> bool:
+    """Re-anchor the preview's yaw (rows 1.. of ``both``) at the measured ``psi`` in place:
+    ``psi + ssa(seq[0] - psi) + (seq - seq[0])`` as numpy computes it. False (nothing
+    changed) when an entry is not finite or the yaw jumps by ``pi`` or more between two
+    previews (then the caller unwraps it with numpy)."""
+    n = both.shape[0]
+    for i in range(n):
+        for k in range(5):
+            if not math.isfinite(both[i, k]):
+                return False
+    for i in range(2, n):
+        if not abs(both[i, 4] - both[i - 1, 4]) < math.pi:
+            return False
+    first = both[1, 4]
+    anchor = psi + (((first - psi) + math.pi) % (2.0 * math.pi) - math.pi)
+    for i in range(1, n):
+        both[i, 4] = anchor + (both[i, 4] - first)
+    return True
 
 
 @dataclass(frozen=True)
@@ -259,7 +281,9 @@ class MpcGuidance:
         Swarm settings; default ``PsoConfig()`` for ``'apso'`` and
         ``PsoConfig(variant='constant')`` for ``'pso'``. Its variant must match the solver.
     rng : numpy.random.Generator, optional
-        Seeded generator, required for the swarm solvers.
+        Seeded generator, required for the swarm solvers. The swarm draws each solve's
+        uniforms ahead, on a worker thread between solves (one slab per solve, in order):
+        do not use ``rng`` elsewhere while the guidance lives.
     """
 
     def __init__(self, config: MpcConfig, pso_config: PsoConfig | None = None,
@@ -285,7 +309,7 @@ class MpcGuidance:
             if not isinstance(rng, np.random.Generator):
                 raise ValueError(f'rng: a seeded numpy.random.Generator is required for '
                                  f'solver {config.solver!r}, got {rng!r}')
-            self._swarm = ParticleSwarm(pso_config, rng)
+            self._swarm = ParticleSwarm(pso_config, rng, draw_ahead=self.model.dim)
         self.pso_config = pso_config
         self.reset()
 
@@ -293,6 +317,13 @@ class MpcGuidance:
         """Forget the previous solution (warm start) and the previous command (anchor)."""
         self._prev_dU: NDArray[np.float64] | None = None
         self._prev_cmd: NDArray[np.float64] | None = None
+
+    def wait_for_draw(self) -> None:
+        """Block until the swarm's uniforms for the next solve are drawn (they are drawn
+        ahead, between solves: :class:`~auv_guidance_mpc.pso.ParticleSwarm` ``draw_ahead``);
+        no-op for the QP."""
+        if self._swarm is not None:
+            self._swarm.wait_for_draw()
 
     # --- public step --------------------------------------------------------------------
     def step(self, t: float, eta: ArrayLike, nu: ArrayLike,
@@ -327,7 +358,7 @@ class MpcGuidance:
         t0 = time.perf_counter()
         anchor_cmd = cfg.anchor == 'command' and self._prev_cmd is not None
         v_prev = self._prev_cmd.copy() if anchor_cmd else nu  # type: ignore[union-attr]
-        preview = self._preview(reference, float(t), eta[4])
+        preview, eta_ref = self._preview(reference, float(t), eta[4])
         jac = jacobian(eta)
         prob = _Problem(eta, v_prev, preview, jac,
                         self.model.quadratic_cost(jac, eta, v_prev, preview, self._gx, self._gdv),
@@ -356,25 +387,32 @@ class MpcGuidance:
             eta_pred = self.model.rollout(eta, v_prev, dU)[0]
         self._prev_dU, self._prev_cmd = dU, v_cmd
         return GuidanceResult(
-            v_cmd=v_cmd, dv_sequence=dU.reshape(cfg.Nc, 5), eta_ref=reference.eta(float(t)),
+            v_cmd=v_cmd, dv_sequence=dU.reshape(cfg.Nc, 5), eta_ref=eta_ref,
             eta_preview=preview, eta_pred=eta_pred, cost=cost, iterations=iterations,
             n_evaluations=n_eval, solve_time_s=solve_time, constraint_violation=violation,
             success=bool(ok and violation <= cfg.feasibility_tol), qp_cost=qp_cost, gap=gap,
             status=status)
 
     # --- problem pieces -----------------------------------------------------------------
-    def _preview(self, reference: Trajectory, t: float, psi: float) -> NDArray[np.float64]:
-        """Reference at ``t + i Ts``, i = 1..Np, with yaw re-anchored at the measured psi."""
-        times = t + self.config.Ts * self.model.steps
-        ref = np.array(reference.eta(times), dtype=float)
-        if ref.shape != (self.config.Np, 5) or not np.isfinite(ref).all():
+    def _preview(self, reference: Trajectory, t: float,
+                 psi: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Reference at ``t + i Ts``, i = 1..Np, with yaw re-anchored at the measured psi,
+        and the reference at ``t`` (one evaluation of ``reference.eta`` for both)."""
+        times = np.empty(self.config.Np + 1)
+        times[0] = t
+        np.multiply(self.config.Ts, self.model.steps, out=times[1:])
+        times[1:] += t
+        both = np.array(reference.eta(times), dtype=float)
+        if both.shape != (self.config.Np + 1, 5):
             raise ValueError(f'reference: eta(times) must return finite values of shape '
-                             f'({self.config.Np}, 5), got {ref.shape}')
-        seq = ref[:, 4]
-        if not np.all(np.abs(seq[1:] - seq[:-1]) < math.pi):   # else unwrap changes nothing
-            seq = np.unwrap(seq)
-        ref[:, 4] = psi + ssa(seq[0] - psi) + (seq - seq[0])
-        return ref
+                             f'({self.config.Np + 1}, 5), got {both.shape}')
+        ref = both[1:]
+        if not preview_yaw_kernel(both, float(psi)):     # a 2 pi jump in the preview's yaw
+            if not np.isfinite(both).all():
+                raise ValueError('reference: eta(times) must return finite values')
+            seq = np.unwrap(ref[:, 4])
+            ref[:, 4] = psi + ssa(seq[0] - psi) + (seq - seq[0])
+        return ref, both[0]
 
     def _objective(self, prob: _Problem, dU: NDArray[np.float64]) -> float:
         if self.config.prediction == 'frozen':

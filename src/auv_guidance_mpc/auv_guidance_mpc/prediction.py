@@ -32,7 +32,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = ['IncrementalModel', 'QuadraticCost', 'LinearConstraints', 'gain_matrix',
-           'velocity_sequence_matrix', 'quadratic_cost_data_kernel', 'constraint_bounds_kernel']
+           'velocity_sequence_matrix', 'quadratic_cost_data_kernel', 'constraint_bounds_kernel',
+           'violation_kernel']
 
 _IDX_Q = 3  # pitch rate q in nu; theta_dot = q (row 4 of J is e_4 for every eta)
 
@@ -123,6 +124,26 @@ def constraint_bounds_kernel(eta: NDArray[np.float64], v_prev: NDArray[np.float6
         upper[2 * dim + i] = min(max(theta_max - base, -reach), reach)
 
 
+@njit(cache=True)
+def violation_kernel(x: NDArray[np.float64], lb: NDArray[np.float64], ub: NDArray[np.float64],
+                     s: NDArray[np.float64], lower: NDArray[np.float64],
+                     upper: NDArray[np.float64]) -> float:
+    """``max(lb - x, x - ub, lower - s, upper - s, 0)`` over every entry, NaN if any entry is
+    NaN (what ``np.max`` of those gives; the differences are the same single roundings)."""
+    worst = 0.0
+    for i in range(x.shape[0]):
+        a, b = lb[i] - x[i], x[i] - ub[i]
+        if a != a or b != b:
+            return np.nan
+        worst = max(worst, a, b)
+    for i in range(s.shape[0]):
+        a, b = lower[i] - s[i], s[i] - upper[i]
+        if a != a or b != b:
+            return np.nan
+        worst = max(worst, a, b)
+    return worst
+
+
 def gain_matrix(Np: int, Nc: int) -> NDArray[np.float64]:
     """``G_ij = max(i - j, 0)``, i = 1..Np, j = 0..Nc-1 (spec 5.3), shape (Np, Nc)."""
     i = np.arange(1, Np + 1)[:, None]
@@ -201,12 +222,10 @@ class LinearConstraints:
 
     def violation(self, dU: ArrayLike) -> float:
         """Largest violation of the box and the rows by ``dU`` (D,), >= 0, in row units."""
-        x = np.asarray(dU, dtype=float)
-        s = self.A @ x
-        worst = [np.max(self.lb - x), np.max(x - self.ub), 0.0]
-        if s.size:
-            worst += [np.max(self.lower - s), np.max(s - self.upper)]
-        return float(np.max(worst))                  # NaN if any entry is NaN
+        x = np.ascontiguousarray(dU, dtype=float)
+        if x.shape != self.lb.shape:
+            raise ValueError(f'dU: expected shape {self.lb.shape}, got {x.shape}')
+        return violation_kernel(x, self.lb, self.ub, self.A @ x, self.lower, self.upper)
 
     def without_redundant_rows(self, margin: float = 1e-9) -> LinearConstraints:
         """Drop rows that no point of the box can violate (their penalty is zero there).

@@ -29,14 +29,24 @@ the (N, D) transposed view and checked. All random numbers are still drawn by nu
 call, before the loop, in the order of the numpy implementation this replaced (the swarm
 replays exactly); the mean fitness is numpy's pairwise sum and the products go through BLAS
 as numpy's did, so the results are the same bits. Drawing the ``(2 n_iter + 2) D N``
-uniforms (204,000 for the paper's swarm) is a fixed cost of about 0.3-0.4 ms here.
+uniforms (204,000 for the paper's swarm) is a fixed cost (``swarm_draw_ms`` of ``make bench``).
+
+Drawing ahead (``draw_ahead``, what :class:`~auv_guidance_mpc.mpc.MpcGuidance` uses): the
+uniforms of a solve do not depend on the problem, so a swarm built for ``D``-dimensional
+problems draws the next solve's slab on a worker thread (numpy releases the GIL while it
+fills an array) as soon as a solve ends, and the next solve only waits for it if it comes
+sooner than the draw takes. The generator still gives one slab per solve in the same order,
+so the results are the same bits with and without.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 import math
+import os
+import threading
 import time
 
 from numba import njit
@@ -49,6 +59,27 @@ __all__ = ['PsoConfig', 'PsoResult', 'ParticleSwarm', 'PSO_VARIANTS']
 
 PSO_VARIANTS = ('apso', 'constriction', 'constant')
 _DEFAULT_C = {'apso': 2.05, 'constriction': 2.05, 'constant': 1.49618}
+
+# One worker thread for the draws ahead of every swarm of the process (created at the first
+# draw, forgotten in a forked child, where the parent's thread does not exist).
+_DRAWER: ThreadPoolExecutor | None = None
+_DRAWER_LOCK = threading.Lock()
+
+
+def _drawer() -> ThreadPoolExecutor:
+    global _DRAWER
+    with _DRAWER_LOCK:
+        if _DRAWER is None:
+            _DRAWER = ThreadPoolExecutor(max_workers=1, thread_name_prefix='swarm-draw')
+        return _DRAWER
+
+
+def _forget_drawer() -> None:
+    global _DRAWER, _DRAWER_LOCK
+    _DRAWER, _DRAWER_LOCK = None, threading.Lock()
+
+
+os.register_at_fork(after_in_child=_forget_drawer)
 
 
 def _positive(name: str, value: float, allow_zero: bool = False) -> float:
@@ -344,8 +375,9 @@ class _Workspace:
     ones in the last, the input of :func:`quadratic_cost_kernel`.
     """
 
-    def __init__(self, dim: int, n: int, n_iter: int) -> None:
-        self.rand = np.empty((2 * n_iter + 2, dim, n))
+    def __init__(self, dim: int, n: int, n_iter: int, rand: bool = True) -> None:
+        # the slab of uniforms (a swarm that draws ahead keeps its own two)
+        self.rand = np.empty((2 * n_iter + 2, dim, n) if rand else (0, dim, n))
         self.x_aug = np.empty((dim + 1, n))
         self.x_aug[dim] = 1.0
         self.x = self.x_aug[:dim]
@@ -362,6 +394,10 @@ class ParticleSwarm:
     config : PsoConfig
     rng : numpy.random.Generator
         Seeded generator; the only source of randomness.
+    draw_ahead : int, optional
+        Dimension ``D`` of every problem this swarm will solve: the uniforms of the next
+        solve are drawn on a worker thread as soon as a solve ends (module note), and a
+        problem of another dimension is refused. ``None`` (default): drawn at each solve.
 
     Notes
     -----
@@ -370,14 +406,53 @@ class ParticleSwarm:
     once per iteration with the (N, D) view and checked.
     """
 
-    def __init__(self, config: PsoConfig, rng: np.random.Generator) -> None:
+    def __init__(self, config: PsoConfig, rng: np.random.Generator,
+                 draw_ahead: int | None = None) -> None:
         if not isinstance(config, PsoConfig):
             raise ValueError(f'config: expected a PsoConfig, got {type(config).__name__}')
         if not isinstance(rng, np.random.Generator):
             raise ValueError(f'rng: expected a seeded numpy.random.Generator, got {rng!r}')
+        if draw_ahead is not None and (not isinstance(draw_ahead, (int, np.integer))
+                                       or isinstance(draw_ahead, bool) or draw_ahead < 1):
+            raise ValueError(f'draw_ahead: expected the problem dimension D >= 1 or None, '
+                             f'got {draw_ahead!r}')
         self.config = config
         self.rng = rng
         self._workspaces: dict[tuple[int, int, int], _Workspace] = {}
+        self.draw_ahead = None if draw_ahead is None else int(draw_ahead)
+        # drawing ahead: the slab and the pending draw into it (future, pid of the drawer)
+        self._slab = np.empty((0, 0, 0))
+        self._pending: tuple[Future, int] | None = None
+        if self.draw_ahead is not None:
+            self._slab = np.empty((2 * config.n_iter + 2, self.draw_ahead, config.n_particles))
+            self._draw_next()
+
+    def _draw_next(self) -> None:
+        """Start drawing the next solve's uniforms (the last solve is done with the slab)."""
+        self._pending = (_drawer().submit(self.rng.random, out=self._slab), os.getpid())
+
+    def wait_for_draw(self) -> None:
+        """Block until the uniforms drawn ahead for the next solve are ready (no-op without
+        ``draw_ahead``); for benchmarks that time a solve as a caller between samples sees it.
+        """
+        if self._pending is not None and self._pending[1] == os.getpid():
+            self._pending[0].result()
+
+    def _uniforms(self, ws: _Workspace) -> NDArray[np.float64]:
+        """This solve's slab of uniforms, drawn now or ahead (in the generator's order)."""
+        if self.draw_ahead is None:
+            self.rng.random(out=ws.rand)
+            return ws.rand
+        pending, self._pending = self._pending, None
+        if pending is None:                 # not drawn ahead (cannot happen after __init__)
+            self.rng.random(out=self._slab)
+        elif pending[1] != os.getpid():
+            raise RuntimeError('ParticleSwarm: the next uniforms were drawn ahead in process '
+                               f'{pending[1]}; a forked child cannot use this swarm '
+                               f'(build it there)')
+        else:
+            pending[0].result()
+        return self._slab
 
     def _workspace(self, dim: int, n: int, n_iter: int) -> _Workspace:
         key = (dim, n, n_iter)
@@ -385,7 +460,7 @@ class ParticleSwarm:
         if ws is None:
             if len(self._workspaces) >= 4:  # a few shapes at most (D changes rarely)
                 self._workspaces.clear()
-            ws = self._workspaces[key] = _Workspace(dim, n, n_iter)
+            ws = self._workspaces[key] = _Workspace(dim, n, n_iter, self.draw_ahead is None)
         return ws
 
     def minimize(self, fitness: Fitness, lb: ArrayLike, ub: ArrayLike,
@@ -423,13 +498,27 @@ class ParticleSwarm:
             if start.shape != (dim,) or not np.isfinite(start).all():
                 raise ValueError(f'x0: expected a finite array of shape ({dim},), '
                                  f'got shape {start.shape}')
+        if self.draw_ahead is not None and dim != self.draw_ahead:
+            raise ValueError(f'lb, ub: this swarm draws ahead for {self.draw_ahead}-dimensional '
+                             f'problems, got dimension {dim}')
         quad = isinstance(fitness, QuadraticPenaltyFitness) and fitness.dim == dim
         ws = self._workspace(dim, n, n_iter)
         span = hi - lo
 
         # One draw for the whole solve: slabs 0, 1 initialise x and V, then (r1, r2) per iter.
-        rand = ws.rand
-        self.rng.random(out=rand)
+        rand = self._uniforms(ws)
+        try:
+            return self._run(fitness, ws, rand, lo, hi, span, start, quad, t_start)
+        finally:
+            if self.draw_ahead is not None:
+                self._draw_next()
+
+    def _run(self, fitness: Fitness, ws: _Workspace, rand: NDArray[np.float64],
+             lo: NDArray[np.float64], hi: NDArray[np.float64], span: NDArray[np.float64],
+             start: NDArray[np.float64] | None, quad: bool, t_start: float) -> PsoResult:
+        """The solve of :meth:`minimize` from its slab of uniforms on."""
+        cfg = self.config
+        n, n_iter = cfg.n_particles, cfg.n_iter
         x, x_aug = ws.x, ws.x_aug
         np.multiply(rand[0], span[:, None], out=x)
         x += lo[:, None]
@@ -443,7 +532,7 @@ class ParticleSwarm:
         if cfg.variant == 'constriction':
             c1, c2 = c1 * cfg.chi, c2 * cfg.chi
         clamp = cfg.v_clamp_frac is not None
-        v_hi = cfg.v_clamp_frac * span if clamp else span
+        v_hi = span if cfg.v_clamp_frac is None else cfg.v_clamp_frac * span
         apso = cfg.variant == 'apso'
         inertia = cfg.chi if cfg.variant == 'constriction' else cfg.w
         args = (c1, c2, apso, inertia, cfg.w_min, cfg.w_max, clamp, v_hi, lo, hi)

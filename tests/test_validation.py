@@ -139,3 +139,60 @@ def test_module_imports_no_ros():
             'sys.exit(int(any(m.split(".")[0] in ("rclpy", "rosidl_runtime_py") '
             'for m in sys.modules)))')
     assert subprocess.run([sys.executable, '-c', code], check=False).returncode == 0
+
+
+def test_stamped_answers_build_the_later_messages_after_the_first_is_out_and_resend_them():
+    """A callable message is built just before it is published, after the ones before it
+    went out; a repeated stamp gets the very messages sent (not rebuilt)."""
+    from auv_msgs_py.input_guards import StampedAnswers
+
+    events = []
+
+    class Pub:
+        def __init__(self, name):
+            self.name = name
+
+        def publish(self, msg):
+            events.append(('publish', self.name, msg))
+
+    class Watch:
+        def fresh(self, ns):
+            return True
+
+    def build(tag):
+        events.append(('build', tag))
+        return {'msg': tag}
+
+    answers = StampedAnswers(None, 'sample', Watch())
+    command, status = Pub('command'), Pub('status')
+    assert answers.admit(10)
+    answers.send((command, 'cmd-10'), (status, lambda: build('status-10')))
+    assert events == [('publish', 'command', 'cmd-10'), ('build', 'status-10'),
+                      ('publish', 'status', {'msg': 'status-10'})]
+    sent = events[-1][2]
+    events.clear()
+    assert not answers.admit(10)                         # a lockstep re-send of stamp 10
+    assert events == [('publish', 'command', 'cmd-10'), ('publish', 'status', sent)]
+    assert events[1][2] is sent                          # the message sent, not rebuilt
+
+
+def test_make_executor_chooses_the_events_executor_unless_told_otherwise():
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.experimental import EventsExecutor  # noqa: F401 (this rclpy, 7.1.6, has it)
+
+    from auv_msgs_py.node_main import make_executor, StartupError
+
+    rclpy.init()                   # the nodes' own context: the default one (run_node)
+    try:
+        for choice in ('', 'events', ' Events '):
+            executor, note = make_executor(choice)
+            assert type(executor).__name__ == 'EventsExecutor' and note == ''
+            executor.shutdown()
+        executor, note = make_executor('single')
+        assert isinstance(executor, SingleThreadedExecutor) and note == ''
+        executor.shutdown()
+        with pytest.raises(StartupError, match="AUV_EXECUTOR='threads'"):
+            make_executor('threads')
+    finally:
+        rclpy.try_shutdown()

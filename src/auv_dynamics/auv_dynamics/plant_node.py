@@ -63,7 +63,7 @@ from auv_msgs_py.diagnostics_node import NodeDiagnostics
 from auv_msgs_py.geometry import time_to_ns
 from auv_msgs_py.input_guards import InputWatchdog, RejectionLog
 from auv_msgs_py.install_paths import default_config_path
-from auv_msgs_py.node_main import run_node, RunFinished, StartupError
+from auv_msgs_py.node_main import ends_run, run_node, RunFinished, StartupError
 from auv_msgs_py.params import declare, values
 from auv_msgs_py.qos import publisher, subscription
 
@@ -144,6 +144,7 @@ class PlantNode(Node):
         return self.step_index * self.dt_ns
 
     # -- inputs ---------------------------------------------------------------------------------
+    @ends_run
     def on_setpoint(self, msg) -> None:
         try:
             ns, thrust = cv.thrust_from_msg(msg)
@@ -157,6 +158,7 @@ class PlantNode(Node):
         self.thrust_ns = ns
         self.try_advance()
 
+    @ends_run
     def on_current(self, msg) -> None:
         try:
             ns, current = cv.current_from_msg(msg)
@@ -171,6 +173,7 @@ class PlantNode(Node):
             self.plant.reset(current0=current)
         self.try_advance()
 
+    @ends_run
     def on_wrench(self, msg) -> None:
         try:
             ns, wrench = cv.wrench_from_msg(msg)
@@ -251,6 +254,7 @@ class PlantNode(Node):
         self.step_index += 1
 
     # -- realtime -------------------------------------------------------------------------------
+    @ends_run
     def realtime_tick(self) -> None:
         """Integrate over the ROS time elapsed since the last tick; publish the state."""
         now = self.get_clock().now().nanoseconds

@@ -177,11 +177,11 @@ class GuidanceNode(Node):
             self.diag_solve.add(out.status['solve_time_s'])
             self.diag_failures += out.status['success'] != 1.0
             self.diag_last = out.status
-        self.answers.send(
+        self.answers.send(          # the command first; the rest built after it went out
             (self.pub_cmd, cv.twist_to_msg(ns, out.v_cmd)),
-            (self.pub_ref, cv.odometry_to_msg(ns, out.eta_ref, out.eta_dot_ref,
-                                              child_frame_id='reference')),
-            (self.pub_status, cv.status_to_msg({**out.status, **self.status_extra()})))
+            (self.pub_ref, lambda: cv.odometry_to_msg(ns, out.eta_ref, out.eta_dot_ref,
+                                                      child_frame_id='reference')),
+            (self.pub_status, lambda: cv.status_to_msg({**out.status, **self.status_extra()})))
 
     def publish_safe(self, ns: int, success: float = 1.0) -> None:
         """Zero velocity command (the documented safe output) with a status saying why; in

@@ -7,6 +7,7 @@ throttled and keep their last valid input. Stamps are integer nanoseconds.
 
 from __future__ import annotations
 
+import array
 from collections.abc import Sequence
 from dataclasses import dataclass
 import math
@@ -19,7 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
 from auv_msgs_py.contract import BODY_FRAME, THRUSTER_NAMES, WORLD_FRAME
 from auv_msgs_py.geometry import euler_to_quaternion, level_twist, quaternion_to_euler
@@ -415,15 +416,31 @@ def status_to_msg(fields: dict[str, float | ArrayLike]) -> Float64MultiArray:
 
     Each entry becomes one ``layout.dim`` (``label`` = field name, ``size`` = number of
     values); the values are concatenated in ``data``. Vector fields keep their length.
+    A node publishes the same fields at every step, so the layout is built once per set of
+    (name, size) pairs and shared by the messages that have it: treat ``msg.layout`` as
+    read-only.
     """
-    msg = Float64MultiArray()
-    data: list[float] = []
-    for name, value in fields.items():
-        arr = np.atleast_1d(np.asarray(value, dtype=float)).ravel()
-        msg.layout.dim.append(MultiArrayDimension(label=name, size=arr.size, stride=arr.size))
-        data.extend(float(x) for x in arr)
-    msg.data = data
-    return msg
+    data = array.array('d')
+    sizes = []
+    for value in fields.values():
+        if isinstance(value, (float, int)):        # numpy's float64 and bool included
+            data.append(value)
+            sizes.append(1)
+        else:
+            arr = np.asarray(value, dtype=float).ravel()
+            data.frombytes(arr.tobytes())
+            sizes.append(arr.size)
+    key = tuple(zip(fields, sizes, strict=True))
+    layout = _STATUS_LAYOUTS.get(key)
+    if layout is None:
+        if len(_STATUS_LAYOUTS) >= 64:          # a few shapes per node; bounded anyway
+            _STATUS_LAYOUTS.clear()
+        layout = _STATUS_LAYOUTS[key] = MultiArrayLayout(dim=[
+            MultiArrayDimension(label=name, size=size, stride=size) for name, size in key])
+    return Float64MultiArray(layout=layout, data=data)
+
+
+_STATUS_LAYOUTS: dict[tuple[tuple[str, int], ...], MultiArrayLayout] = {}
 
 
 def status_from_msg(msg: Float64MultiArray) -> dict[str, NDArray[np.float64]]:

@@ -254,7 +254,14 @@ class StampedAnswers:
         return True
 
     def send(self, *answer: Any) -> None:
-        """Publish ``(publisher, message)`` pairs and keep them for a re-send of the stamp."""
-        self._answer = answer
+        """Publish ``(publisher, message)`` pairs in order and keep them for a re-send of the
+        stamp. A message may be given as a callable without arguments, built just before it
+        is published: the answer's first message (the command on the control path) then goes
+        out before the others (reference, status) are built."""
+        sent = []
         for pub, msg in answer:
+            if callable(msg):
+                msg = msg()
             pub.publish(msg)
+            sent.append((pub, msg))
+        self._answer = tuple(sent)

@@ -11,6 +11,13 @@ does this for the control path in real-time mode, as ros2_control's controller m
 its loop at ``SCHED_FIFO`` 50); where that is not permitted the node says so and runs at
 normal priority.
 
+Executor: rclpy's ``EventsExecutor`` (``rclpy.experimental``, on Jazzy since rclpy 7.1.4),
+which dispatches from C++ and costs a node less CPU per message than the
+``SingleThreadedExecutor``'s Python wait-set loop (``make bench`` measures both: README,
+Performance). ``AUV_EXECUTOR=single`` chooses the ``SingleThreadedExecutor``; an rclpy
+without the ``EventsExecutor`` falls back to it with a warning. A callback ends the run by
+raising :class:`RunFinished` under :func:`ends_run`.
+
 A node leaves ``ROS_AUTOMATIC_DISCOVERY_RANGE`` alone (the ROS default reaches other hosts):
 the project's entry points (``env.sh``, the Makefile, the launcher, the tests) set
 ``LOCALHOST`` unless the user chose a range.
@@ -34,17 +41,23 @@ from __future__ import annotations
 
 from collections.abc import Callable
 import ctypes
+import functools
 import os
 import signal
 import sys
+from typing import Any
 
-__all__ = ['run_node', 'StartupError', 'RunFinished', 'REALTIME_PRIORITY_ENV', 'PARENT_PID_ENV']
+__all__ = ['run_node', 'StartupError', 'RunFinished', 'ends_run', 'REALTIME_PRIORITY_ENV',
+           'PARENT_PID_ENV', 'EXECUTOR_ENV', 'make_executor']
 
 #: Environment variable: ``SCHED_FIFO`` priority of the node's process (unset or 0: normal).
 REALTIME_PRIORITY_ENV = 'AUV_REALTIME_PRIORITY'
 
 #: Environment variable: pid of the launcher; the node ends (SIGTERM) when that parent dies.
 PARENT_PID_ENV = 'AUV_PARENT_PID'
+
+#: Environment variable: the executor of the spin loop, ``events`` or ``single`` (module note).
+EXECUTOR_ENV = 'AUV_EXECUTOR'
 
 #: Longest wait of the spin loop [s]: the latency of a stop signal on an idle node.
 _SPIN_PERIOD = 0.05
@@ -56,11 +69,29 @@ class StartupError(RuntimeError):
 
 
 class RunFinished(Exception):  # noqa: N818 (a signal, not an error)
-    """Raised from a callback to end the node's process with ``status``."""
+    """Raised from a callback to end the node's process with ``status``.
+
+    Raise it inside a callback decorated with :func:`ends_run`: rclpy's ``EventsExecutor``
+    logs an exception that escapes a callback as FATAL before re-raising it.
+    """
 
     def __init__(self, status: int = 0) -> None:
         super().__init__(status)
         self.status = status
+
+
+def ends_run(callback: Callable[..., Any]) -> Callable[..., Any]:
+    """Decorate a node method (a callback) that may raise :class:`RunFinished`: the status
+    is noted on the node (``exit_status``) and :func:`run_node` ends its spin loop after the
+    callback, with that status."""
+    @functools.wraps(callback)
+    def wrapper(self: Any, *args: Any) -> Any:
+        try:
+            return callback(self, *args)
+        except RunFinished as done:
+            self.exit_status = done.status
+            return None
+    return wrapper
 
 
 def run_node(factory: Callable[[], object], args: list[str] | None = None) -> int:
@@ -86,15 +117,20 @@ def run_node(factory: Callable[[], object], args: list[str] | None = None) -> in
     node = None
     status = 0
     try:
+        executor, note = make_executor(os.environ.get(EXECUTOR_ENV, ''))
         node = factory()
         if scheduling is not None:
             level, text = scheduling
             getattr(node.get_logger(), level)(text)
-        executor = rclpy.get_global_executor()
+        if note:
+            node.get_logger().warning(note)
         executor.add_node(node)
-        while not stop.received and executor.context.ok():
+        while not stop.received and executor.context.ok() \
+                and getattr(node, 'exit_status', None) is None:
             executor.spin_once(timeout_sec=_SPIN_PERIOD)
-        if stop.received:
+        if getattr(node, 'exit_status', None) is not None:
+            status = node.exit_status
+        elif stop.received:
             node.get_logger().info(f'{stop.name}: shutting down')
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -114,6 +150,28 @@ def run_node(factory: Callable[[], object], args: list[str] | None = None) -> in
             node.destroy_node()
         rclpy.try_shutdown()
     return status
+
+
+def make_executor(choice: str) -> tuple[Any, str]:
+    """The executor named by ``choice`` (``$AUV_EXECUTOR``) and a warning ('' if none).
+
+    ``events`` or '' (the default): rclpy's ``EventsExecutor`` (``rclpy.experimental``,
+    rclpy >= 7.1.4 on Jazzy), else ``SingleThreadedExecutor`` with a warning saying why;
+    ``single``: ``SingleThreadedExecutor``. Anything else is refused (``StartupError``).
+    """
+    from rclpy.executors import SingleThreadedExecutor
+
+    choice = choice.strip().lower()
+    if choice == 'single':
+        return SingleThreadedExecutor(), ''
+    if choice not in ('', 'events'):
+        raise StartupError(f"{EXECUTOR_ENV}={choice!r}: expected 'events' or 'single'")
+    try:
+        from rclpy.experimental import EventsExecutor
+    except ImportError as exc:
+        return SingleThreadedExecutor(), (f'{EXECUTOR_ENV}: no EventsExecutor in this rclpy '
+                                          f'({exc}); spinning a SingleThreadedExecutor')
+    return EventsExecutor(), ''
 
 
 class _StopSignals:

@@ -4,6 +4,7 @@
 /**/velocity_controller:
   ros__parameters:
     body_frame: 'base_link_frd'  # child_frame_id expected in the odometry (a Forward-Right-Down body frame) (read-only)
+    command_hold: 0.0  # stamp mode: a command serves the odometry samples up to this long after its stamp without waiting for theirs (the MPC guidance's Ts when its command is held between solves: the lockstep launcher sets it); 0 = every sample waits for the command of its stamp [s, ROS time] range 0..100 (read-only)
     command_mode: 'auto'  # which command answers an odometry sample: 'stamp' (the command of the same stamp: lockstep, deterministic), 'latest' (the newest fresh command of any sender: real time, teleop) or 'auto' (stamp with use_sim_time, else latest) (read-only)
     current_observer.max_speed: 2.0  # bound of the estimated current [m/s] range 0.001..20 (read-only)
     current_observer.time_constant: 0.0  # time constant of the water-current estimate the NTSMC's model terms use (ntsmc only; 0 = off: the terms at the ground velocity, spec 7.5; the improved combination: 3) [s] range 0..1000 (read-only)

@@ -193,3 +193,43 @@ def test_launch_file_is_installed():
     installed = ROOT / 'install' / 'auv_bringup' / 'share' / 'auv_bringup' / 'launch'
     assert (installed / 'cascade.launch.py').read_text() == LAUNCH_FILE.read_text()
 
+
+
+@pytest.mark.parametrize('controller', ['mpc_apso_ntsmc', 'mpc_qp_ntsmc', 'pd_pd',
+                                        'mpc_apso_ntsmc_improved'])
+def test_lockstep_holds_the_command_exactly_where_the_guidance_holds_it(controller):
+    """The launcher gives the velocity controller ``command_hold = Ts`` in lockstep when, and
+    only when, the guidance loop's command between two solves is the solve's, bit for bit
+    (oracle: the GuidanceLoop run over 2 s of samples); never in real time."""
+    import numpy as np
+
+    from auv_bringup.inprocess import with_defaults
+    from auv_guidance_mpc.loop import GuidanceLoop
+    from auv_guidance_mpc.node_config import PARAMS, settings_from_params
+
+    scenario = load_scenario('case1_wave')
+    lock = launcher.graph_parameters(node_parameters(scenario, load_controller(controller),
+                                                     'lockstep'), None, None, 'lockstep')
+    real = launcher.graph_parameters(node_parameters(scenario, load_controller(controller),
+                                                     'realtime'), None, None, 'realtime')
+    assert 'command_hold' not in real['velocity_controller']
+    guidance = {k: v for k, v in lock['guidance'].items() if k in {p.name for p in PARAMS}}
+    loop = GuidanceLoop(settings_from_params(with_defaults(PARAMS, guidance)))
+    rng = np.random.default_rng(0)
+    outputs = []
+    for k in range(200):                              # 2 s of 10 ms samples
+        # pitched near the envelope's 30 deg, where its barrier acts on every sample
+        eta = np.array([0.0, 10.0, 0.25 * 0.01 * k, 0.45, 0.0]) + rng.normal(0, 0.01, 5)
+        out = loop.update(k * 10_000_000, eta, rng.normal(0, 0.05, 5))
+        outputs.append((out.status['solved'], out.v_cmd))
+    solves = [k for k, (solved, _) in enumerate(outputs) if solved == 1.0]
+    between = [k for k in range(200) if k not in solves]        # none for the PD loop
+    held = bool(between) and all(
+        np.array_equal(outputs[k][1], outputs[max(s for s in solves if s <= k)][1])
+        for k in between)
+    if held:
+        assert lock['velocity_controller']['command_hold'] == pytest.approx(
+            loop.period_ns * 1e-9) == 1.0
+        assert solves == [0, 100]
+    else:
+        assert 'command_hold' not in lock['velocity_controller']

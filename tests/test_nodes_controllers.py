@@ -126,6 +126,59 @@ def test_velocity_node_pairs_by_stamp_rejects_nan_and_goes_safe(tmp_path):
     assert 'zero wrench' in log
 
 
+def test_velocity_node_serves_samples_between_solves_with_the_held_command(tmp_path):
+    """command_hold: a command serves the later samples of its window at once, the window's
+    end waits for its own command, and a different command for a sample answered already
+    is held from the next sample on. Oracle: the VelocityLoop fed the same pairs."""
+    from auv_bringup.inprocess import with_defaults
+    from auv_msgs_py.install_paths import default_config_path
+    from auv_velocity_ntsmc.loop import VelocityLoop
+    from auv_velocity_ntsmc.node_config import PARAMS as VELOCITY_PARAMS
+    from auv_velocity_ntsmc.node_config import settings_from_params as velocity_settings
+
+    params = {'input_timeout': 5.0, 'command_mode': 'stamp', 'odom_qos': 'reliable',
+              'command_hold': 0.03}                 # 3 samples of 10 ms per command
+    proc = start_node('auv_velocity_ntsmc', 'velocity_controller', 'velocity_controller',
+                      params, tmp_path)
+    loop = VelocityLoop(velocity_settings(with_defaults(VELOCITY_PARAMS, params),
+                                          default_config_path('auv_dynamics', 'vehicle.yaml')))
+    eta, nu = np.zeros(5), np.zeros(5)
+    first, second, changed = [0.5, 0, 0, 0, 0], [0.2, 0.1, 0, 0, 0], [-0.3, 0, 0, 0, 0]
+    try:
+        with ros_context() as ctx:
+            d = Driver(ctx, ['/auv/odometry', '/auv/cmd_vel'], ['/auv/wrench_cmd'])
+            assert d.connected()
+            t0 = d.node.get_clock().now().nanoseconds
+            ns = [t0 + k * 10_000_000 for k in range(6)]
+            wrenches = d.got['/auv/wrench_cmd']
+
+            def sample(k, expect):
+                d.pubs['/auv/odometry'].publish(d.cv.odometry_to_msg(ns[k], eta, nu))
+                assert d.wait(lambda: len(wrenches) == expect), (k, len(wrenches))
+
+            d.pubs['/auv/cmd_vel'].publish(d.cv.twist_to_msg(ns[0], first))
+            sample(0, 1)
+            sample(1, 2)                            # no command for 1 and 2: held
+            sample(2, 3)
+            d.pubs['/auv/odometry'].publish(d.cv.odometry_to_msg(ns[3], eta, nu))
+            assert not d.wait(lambda: len(wrenches) == 4, 1.0)   # 3 waits for its command
+            d.pubs['/auv/cmd_vel'].publish(d.cv.twist_to_msg(ns[3], second))
+            assert d.wait(lambda: len(wrenches) == 4)
+            sample(4, 5)                            # held: the command of 3
+            d.pubs['/auv/cmd_vel'].publish(d.cv.twist_to_msg(ns[4], changed))
+            d.wait(lambda: False, 0.3)              # 4 was answered: held from 5 on
+            sample(5, 6)
+            got = [d.cv.wrench_from_msg(m) for m in wrenches]
+            d.close()
+    finally:
+        assert stop(proc) in (0, -2)
+    used = [first, first, first, second, second, changed]
+    assert [g[0] for g in got] == ns
+    for k, (stamp, tau) in enumerate(got):
+        expected, _ = loop.update(stamp, eta, nu, np.array(used[k], dtype=float))
+        assert_allclose(tau, expected, rtol=0, atol=1e-12, err_msg=f'sample {k}')
+
+
 def test_velocity_gains_are_tunable_while_running(tmp_path):
     from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
     from rcl_interfaces.srv import SetParameters

@@ -289,6 +289,18 @@ def write_param_files(params: dict[str, dict[str, Any]], directory: pathlib.Path
     return out
 
 
+def guidance_command_hold(values: dict[str, Any]) -> float:
+    """The guidance's :meth:`~auv_guidance_mpc.loop.GuidanceSettings.command_hold` [s] for
+    its node parameter values (the node's defaults under them; keys that are not guidance
+    parameters, such as ``use_sim_time``, left out)."""
+    from auv_guidance_mpc.node_config import PARAMS, settings_from_params
+
+    names = {spec.name for spec in PARAMS}
+    cfg = {**{spec.name: spec.default for spec in PARAMS},
+           **{k: v for k, v in values.items() if k in names}}
+    return settings_from_params(cfg).command_hold()
+
+
 def graph_parameters(params: dict[str, dict[str, Any]], bag: pathlib.Path | None,
                      manifest: pathlib.Path | None, mode: str) -> dict[str, dict[str, Any]]:
     """Add what the launcher owns to the per-node parameters: sim time and lockstep wiring."""
@@ -305,6 +317,11 @@ def graph_parameters(params: dict[str, dict[str, Any]], bag: pathlib.Path | None
         out['velocity_controller'].setdefault('input_timeout', LOCKSTEP_TIMEOUT)
         out['velocity_controller'].setdefault('odom_qos', 'reliable')
         out['velocity_controller'].setdefault('command_mode', 'stamp')
+        # A command held between MPC solves serves those samples at once: one hop less on
+        # the steps between solves, the same numbers (docs/DESIGN.md, lockstep).
+        hold = guidance_command_hold(out['guidance'])
+        if hold > 0.0:
+            out['velocity_controller'].setdefault('command_hold', hold)
     else:
         # Real time: a dead input gives the safe output within two 10 ms control periods.
         # The graph's own guidance answers every odometry sample, so the velocity controller

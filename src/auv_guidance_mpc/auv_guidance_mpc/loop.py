@@ -119,6 +119,16 @@ class GuidanceSettings:
         if int(self.seed) != self.seed or self.seed < 0:
             raise ValueError(f'seed: expected an integer >= 0, got {self.seed!r}')
 
+    def command_hold(self) -> float:
+        """How long [s] the loop's command stays what the last solve gave: ``Ts`` for the
+        MPC without feed-forward and envelope (zero-order hold, spec 5.9), 0 when the command
+        may change at every sample (PD outer loop, feed-forward, envelope). A velocity
+        controller may serve the samples in between with it without waiting
+        (``command_hold`` of the velocity controller node)."""
+        if self.method != 'mpc' or self.feedforward or self.pitch_max != 0.0:
+            return 0.0
+        return float(profile_config(self.profile, **dict(self.overrides))[0].Ts)
+
 
 @dataclass(frozen=True)
 class GuidanceOutput:

@@ -70,6 +70,11 @@ PARAMS = (
               "command of the same stamp: lockstep, deterministic), 'latest' (the newest "
               "fresh command of any sender: real time, teleop) or 'auto' (stamp with "
               'use_sim_time, else latest)', read_only=True),
+    ParamSpec('command_hold', 0.0, 'stamp mode: a command serves the odometry samples up to '
+              "this long after its stamp without waiting for theirs (the MPC guidance's Ts "
+              'when its command is held between solves: the lockstep launcher sets it); 0 = '
+              'every sample waits for the command of its stamp [s, ROS time]', (0.0, 100.0),
+              read_only=True),
     ParamSpec('input_timeout', 0.0, 'stamp mode: a command/odometry pair older than this, '
               'latest mode: a command older than this, counts as missing: zero wrench; 0 = '
               f'{TIMEOUT_PERIODS:g} navigation periods [s, ROS time]', (0.0, 60.0)),

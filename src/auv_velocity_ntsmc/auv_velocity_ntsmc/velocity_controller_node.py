@@ -23,8 +23,20 @@ restarts (:meth:`~auv_velocity_ntsmc.loop.VelocityLoop.resume`): the first step 
 over the whole gap. With the guidance as the sender
 the command used is the one answering the previous sample (one navigation period older
 than in ``stamp`` mode; the MPC's command is held for ``Ts`` anyway). ``auto`` (the default)
-is ``stamp`` with ``use_sim_time``, ``latest`` without: the project's lockstep launcher sets
-``stamp``, its real-time mode ``latest``.
+is ``stamp`` with ``use_sim_time``, ``latest`` without; the project's launcher sets ``stamp``
+in lockstep and in real time (the graph's own guidance answers every sample).
+
+Held commands (``command_hold`` > 0, ``stamp`` mode). The MPC guidance solves every ``Ts``
+and publishes the same command for every sample in between; with ``command_hold = Ts`` a
+command that paired with its sample at ``t_c`` serves every later sample before
+``t_c + command_hold`` at once, so on those steps the chain does not wait for the guidance
+(one hop less per lockstep step). The guidance's messages for those samples still arrive:
+one equal to the command held changes nothing, one that differs (an operator's mode change
+between solves) is held from the next sample on. A sample at ``t_c + command_hold`` or later
+waits for its own command, the next solve's. The lockstep launcher sets it when the
+guidance's command is a pure hold (MPC without feed-forward or envelope); the results are
+those of waiting (tested against the in-process runner). Not in real time: the velocity
+controller would notice a dead guidance only after the hold.
 
 Navigation input (:mod:`auv_msgs_py.navigation`): the odometry's frame names, the roll bound,
 the odometry QoS and the navigation rate are parameters (the graph's own topics keep the
@@ -97,6 +109,8 @@ class VelocityControllerNode(Node):
         self.cmd: dict[int, np.ndarray] = {}
         self.roll: dict[int, float] = {}         # stamp -> roll of the odometry sample
         self.latest: np.ndarray | None = None    # latest mode: the command in hand
+        self.hold_ns = int(round(cfg['command_hold'] * 1e9)) if self.mode == 'stamp' else 0
+        self.held: tuple[int, np.ndarray] | None = None   # (stamp, command) serving samples
         self.resume = False                      # latest mode: restart the law (a gap)
         self.roll_monitor = RollMonitor()
         self.pending = None                      # validated settings to swap in
@@ -189,6 +203,10 @@ class VelocityControllerNode(Node):
             if self.input_watch.fresh(ns if ns > 0 else None):
                 self.latest = v_cmd
             return
+        held, last = self.held, self.answers.last_ns
+        if held is not None and last is not None and held[0] < ns <= last \
+                and not np.array_equal(v_cmd, held[1]):
+            self.held = (ns, v_cmd)  # answered with the held command already: from the next on
         self.cmd[ns] = v_cmd
         self.try_compute(ns)
 
@@ -222,12 +240,20 @@ class VelocityControllerNode(Node):
             self.publish_safe(self.answers.last_ns)
 
     def try_compute(self, ns: int) -> None:
-        if ns not in self.odom or ns not in self.cmd:
+        held = self.held
+        in_hold = (held is not None and ns in self.odom and held[0] < ns < held[0] + self.hold_ns)
+        if ns not in self.odom or (ns not in self.cmd and not in_hold):
             for store in (self.odom, self.cmd, self.roll):
                 while len(store) > _KEEP:
                     store.pop(min(store))
             return
-        (eta, nu), v_cmd, roll = self.odom.pop(ns), self.cmd.pop(ns), self.roll.pop(ns)
+        (eta, nu), roll = self.odom.pop(ns), self.roll.pop(ns)
+        if ns in self.cmd:
+            v_cmd = self.cmd.pop(ns)
+            if self.hold_ns and not (in_hold and np.array_equal(v_cmd, held[1])):
+                self.held = (ns, v_cmd)          # a new command (a solve): held from here
+        else:
+            v_cmd = held[1]                      # in_hold: held is set
         for store in (self.odom, self.cmd, self.roll):
             for old in [k for k in store if k < ns]:
                 store.pop(old)
@@ -250,8 +276,8 @@ class VelocityControllerNode(Node):
         self.diag_weight_norm.add(status['rbf_weight_norm'])
         self.diag_saturated.add(float(np.any(status['saturated'])))
         tau_body = body_wrench(roll, tau)
-        self.answers.send((self.pub_wrench, cv.wrench_to_msg(ns, tau_body)),
-                          (self.pub_status, cv.status_to_msg(
+        self.answers.send((self.pub_wrench, cv.wrench_to_msg(ns, tau_body)),  # wrench first
+                          (self.pub_status, lambda: cv.status_to_msg(
                               {**status, **self.roll_monitor.fields()})))
 
     @property

@@ -1,6 +1,7 @@
 """``make bench`` works and writes a well-formed ``bench.json`` (no timing assertions: a
 benchmark is not a test)."""
 
+import dataclasses
 import json
 import math
 import subprocess
@@ -24,6 +25,9 @@ REQUIRED += ['apso_ratio_to_qp', 'apso_gap.median', 'apso_gap.max', 'pso_gap.med
              'allocator_latency_ms.p50', 'allocator_latency_ms.p99',
              'latency_busy2.allocator_latency_ms.p99', 'latency_busy2.busy_processes',
              'recorder_msgs_per_s', 'bag_writer_msgs_per_s', 'machine.cores',
+             'hop_ms.median', 'hop_single_ms.median', 'hop_cpu_ms', 'hop_cpu_single_ms',
+             'graph_hops_per_step', 'graph_cpu_floor_ms', 'qp_preview_ms.median',
+             'qp_cost_ms.median', 'qp_rows_ms.median',
              'machine.cpu_model', 'git_commit', 'targets']
 GAPS = ('apso_gap', 'pso_gap', 'improved_gap')  # >= 0 up to the QP tolerance; 0 is allowed
 NOT_IN_QUICK = {'sweep speed-up, 2 Dask workers / 1'}   # targets a --quick run leaves out
@@ -126,15 +130,19 @@ def test_a_target_not_met_names_what_stops_it_from_the_same_run():
                                     'qp': {'median': 0.25}},
                'swarm_draw_ms': {'median': 0.5}, 'swarm_loop_ms': {'median': 0.375},
                'qp_daqp_ms': {'median': 0.03}, 'qp_build_ms': {'median': 0.22},
+               'qp_preview_ms': {'median': 0.02}, 'qp_cost_ms': {'median': 0.015},
+               'qp_rows_ms': {'median': 0.005},
                'inprocess_wall_s_per_100s': 1.5, 'inprocess_recording_wall_s_per_100s': 6.0,
                'bag_writer_msgs_per_s': 50_000.0,
                'sweep': {'speedup_2w': 1.6, 'runs_per_min_1w': 60.0,
                          'pool_runs_per_min_2w': 99.0, 'dask_overhead_s_per_run': 0.004}}
     got = evaluate_targets(results)
-    assert 'draw 0.500 + compiled loop 0.375 = 0.875 ms' in got['APSO 100 x 50 step, median'][
-        'limit']
+    limit = got['APSO 100 x 50 step, median']['limit']
+    assert 'compiled loop 0.375 ms' in limit and 'draw, 0.500 ms, is made between' in limit
     assert got['PSO 100 x 50 step, median']['limit'] == ''             # met: nothing stops it
-    assert 'DAQP 0.030 ms + build 0.220 ms' in got['exact QP step, median']['limit']
+    qp = got['exact QP step, median']['limit']
+    assert 'DAQP 0.030 ms + build 0.220 ms' in qp
+    assert 'preview 0.020, cost 0.015, rows 0.005, the rest 0.180' in qp  # 0.22 - 0.04
     floor = 1.5 + (11 * 10_001 + 2) / 50_000.0                          # 3.7 s
     assert f'= {floor:.2f} s' in got['in-process 100 s run, with bag']['limit']
     assert got['in-process 100 s run, no bag']['limit'] == ''      # met (1.5 s)
@@ -217,3 +225,73 @@ def test_bench_doc_writes_the_readme_block_of_a_full_run_and_refuses_a_quick_one
     assert doc.embedded(text)['figures']['guidance_step_ms.apso.median'] == pytest.approx(
         data['guidance_step_ms']['apso']['median'])
     assert f"{data['guidance_step_ms']['apso']['median']:.3f} ms" in text
+
+
+def test_lockstep_hops_count_the_guidance_only_where_the_graph_waits_for_it():
+    from auv_bringup.bench_micro import BenchConfig
+    from auv_bringup.bench_runs import LOCKSTEP_HOPS, lockstep_hops
+    from auv_bringup.scenario import load_controller, load_scenario, node_parameters
+
+    scenario = load_scenario('case1_wave')
+    held = node_parameters(scenario, load_controller('mpc_apso_ntsmc'), 'lockstep')
+    every = node_parameters(scenario, load_controller('pd_pd'), 'lockstep')
+    # Ts = 1 s, dt = 0.01 s: the guidance is on the path at 1 step in 100
+    assert lockstep_hops(held, 0.01) == pytest.approx(LOCKSTEP_HOPS - 1 + 0.01)
+    assert lockstep_hops(every, 0.01) == LOCKSTEP_HOPS
+    results = {'graph_wall_s': 30.0, 'hop_ms': {'median': 0.5},
+               'graph_hops_per_step': lockstep_hops(held, 0.01)}
+    from auv_bringup.bench_runs import graph_floor
+    floor = graph_floor(results, dataclasses.replace(BenchConfig.quick_run(), scenario_s=10.0))
+    assert floor['graph_step_ms'] == pytest.approx(30.0)                # 30 s / 1000 steps
+    assert floor['graph_floor_ms'] == pytest.approx(3.01 * 0.5)
+    assert floor['graph_floor_ratio'] == pytest.approx(30.0 / 1.505)
+
+
+def test_child_cpu_measures_a_busy_child_against_the_kernel_accounting():
+    """Oracle: the kernel's own total for the waited-for child (RUSAGE_CHILDREN)."""
+    import resource
+    import subprocess
+    import sys
+    import time
+
+    from auv_bringup.bench_runs import ChildCpu
+
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    with ChildCpu(period=0.05) as cpu:
+        start = time.time()
+        busy = 'import time\nt = time.time() + 1.0\nwhile time.time() < t: pass'
+        child = subprocess.Popen([sys.executable, '-c', busy])
+        child.wait()
+        end = time.time()
+        time.sleep(0.1)
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    kernel = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
+    wall, used = cpu.between(start, end)
+    assert wall > 0.5 and len(used) == 1                     # the child alone
+    (spent,) = used.values()
+    # the samples miss at most one period at each end of the child's life
+    assert kernel - 0.2 <= spent <= kernel + 0.02
+
+
+def test_graph_limit_names_the_hops_and_the_nodes_cpu():
+    results = {'graph_realtime_factor': 2.0, 'graph_floor_ratio': 3.0, 'graph_step_ms': 5.0,
+               'graph_floor_ms': 1.0, 'graph_hops_per_step': 3.01, 'machine': {'cores': 2},
+               'graph_cpu_floor_ms': 4.5,
+               'graph_cpu_ms_per_step': {'plant': 1.0, 'guidance': 3.0, 'recorder': 2.0,
+                                         'allocator': 1.5, 'velocity_controller': 1.5}}
+    limit = evaluate_targets(results)['lockstep graph real-time factor']['limit']
+    assert '3.01 bare hops a step 1.00 ms of a 5.00 ms step' in limit
+    assert 'over 2 cores 4.50 ms (most: guidance 3.00, recorder 2.00' in limit
+    assert 'bind' in limit                                   # 4.5 >= 0.8 x 5 ms
+    results['graph_cpu_floor_ms'] = 2.0
+    assert 'run beside the hops' in evaluate_targets(results)[
+        'lockstep graph real-time factor']['limit']
+
+
+def test_lockstep_span_reads_a_namespaced_plant_log(tmp_path):
+    """The graph's plant logs as [auv.plant] (its namespace): the span is still found."""
+    log = tmp_path / 'plant.log'
+    log.write_text('[INFO] [101.250000000] [auv.plant]: lockstep started at t = 0\n'
+                   '[INFO] [104.750000000] [auv.plant]: run finished at t = 10.00 s\n'
+                   '[INFO] [105.000000000] [other.planter]: run finished at t = 11.00 s\n')
+    assert lockstep_span(log) == pytest.approx(3.5)

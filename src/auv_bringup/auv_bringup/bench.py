@@ -17,15 +17,26 @@ Measured (keys of ``OUT/bench.json``; times are wall clock, ``time.perf_counter`
 * ``plant_step_us``: ``Plant.step`` (RK4); baseline one model derivative evaluation.
 * ``inprocess_realtime_factor``: case1_wave / mpc_apso_ntsmc in process, no bag (``_recording``);
   ``inprocess_wall_s_per_100s`` (and ``_recording``): its wall time per 100 s of scenario.
-* ``swarm_draw_ms``: drawing one solve's uniforms (``(2 N_max + 2) D N`` numpy doubles), the
-  floor of a swarm step that keeps the seeded sequence; ``apso_ratio_to_draw``.
+* ``swarm_draw_ms``: drawing one solve's uniforms (``(2 N_max + 2) D N`` numpy doubles);
+  the swarm draws them between solves (``ParticleSwarm`` ``draw_ahead``), so a timed swarm
+  step starts with them drawn, as in the guidance node; ``apso_ratio_to_draw``.
+  ``swarm_loop_ms``, ``swarm_fitness_ms``: the compiled swarm loop of one solve and its
+  fitness products alone. ``qp_daqp_ms``: the DAQP call alone; ``qp_build_ms``: the QP step
+  minus it, of which ``qp_preview_ms``, ``qp_cost_ms`` and ``qp_rows_ms`` timed alone.
 * ``graph_realtime_factor``: the same through the lockstep node graph with the recorder (as
   ``make run``), timed from the plant's ``lockstep started`` log line to ``run finished``;
   ``graph_to_inprocess_ratio`` = graph wall / wall of the in-process run with its bag.
-* ``hop_ms``: one bare rclpy hop (half the round trip of an ``Odometry`` through an echo node
-  in a child process, the odometry's QoS); ``graph_step_ms`` = graph wall / steps,
-  ``graph_floor_ms`` = ``LOCKSTEP_HOPS`` (4: odometry -> guidance -> velocity controller ->
-  allocator -> plant) x the median hop, ``graph_floor_ratio`` = their ratio (target <= 1.3).
+  ``graph_cpu_ms_per_step``: CPU time (user + system, from ``/proc``) of each node process
+  per step over the same span; ``graph_cpu_floor_ms``: their sum over the cores, the step
+  time the callbacks alone would need with both cores busy.
+* ``hop_ms``: one bare rclpy hop (half the round trip of an ``Odometry`` between a ping and
+  an echo node, two child processes spinning the graph's executor, the odometry's QoS);
+  ``graph_step_ms`` = graph wall / steps, ``graph_hops_per_step`` = the sequential hops of a
+  step (4: odometry -> guidance -> velocity controller -> allocator -> plant; 3 on the steps
+  between MPC solves when the command is held there, ``bench_runs.lockstep_hops``),
+  ``graph_floor_ms`` = hops per step x the median hop, ``graph_floor_ratio`` = step / floor
+  (target <= 1.3). ``hop_cpu_ms``: the ping's CPU per round trip; ``hop_single_ms`` and
+  ``hop_cpu_single_ms``: the same with both ends on the ``SingleThreadedExecutor``.
 * ``allocator_latency_ms``: real-time graph (nodes of the control path at ``SCHED_FIFO``, as the
   launcher runs them), odometry stamp -> the allocator's publication of the setpoints that
   answer it, as the allocator measures it (``latency`` of ``/auv/thrusters/status``);
@@ -107,7 +118,7 @@ def run_benchmarks(cfg: BenchConfig, out: pathlib.Path, domain_id: int,
     bench = BenchNode(domain_id)
     try:
         log('[bench] transport floor (one bare rclpy hop) ...')
-        results.update(bench_hop(cfg, bench, domain_id))
+        results.update(bench_hop(cfg, domain_id))
         results.update(graph_floor(results, cfg))
         log('[bench] real-time latency ...')
         results.update(bench_latency(cfg, out, bench, domain_id))

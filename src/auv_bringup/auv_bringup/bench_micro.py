@@ -97,7 +97,12 @@ def helix_sequence(n: int, Ts: float,
 
 
 def bench_guidance(cfg: BenchConfig) -> dict[str, Any]:
-    """Step times of APSO / PSO / QP interleaved on the same instances, then their gaps."""
+    """Step times of APSO / PSO / QP interleaved on the same instances, then their gaps.
+
+    A swarm step is timed as the guidance node sees it: the solves are ``Ts`` apart and the
+    swarm draws the next solve's uniforms in between (``ParticleSwarm`` ``draw_ahead``), so
+    each timed step starts once that draw is done; the draw itself is ``swarm_draw_ms``.
+    """
     from auv_guidance_mpc.mpc import MpcGuidance, profile_config
     from auv_guidance_mpc.trajectories import Case1Helix
 
@@ -118,6 +123,7 @@ def bench_guidance(cfg: BenchConfig) -> dict[str, Any]:
     for t, eta, nu in instances:
         for name, g in timed.items():
             g.reset()
+            g.wait_for_draw()       # the node's solves are Ts apart: the draw is made between
             t0 = clock()
             g.step(t, eta, nu, ref)
             times[name].append(clock() - t0)
@@ -165,7 +171,9 @@ def guidance_floors(apso: Any, qp_median: float, instances: list,
     ``swarm_loop_ms``: the compiled loop of one solve (moves, fitness, bests; the draw not
     included). ``qp_daqp_ms``: the DAQP call alone on each instance's QP; ``qp_build_ms`` =
     the median QP step ``qp_median`` [ms] minus that call's median (reference preview,
-    Jacobian, Hessian, rows, result).
+    Jacobian, Hessian, rows, result), of which ``qp_preview_ms`` (the reference preview,
+    one trajectory evaluation), ``qp_cost_ms`` (Jacobian, Hessian and gradient) and
+    ``qp_rows_ms`` (the constraint rows and bounds), each timed alone on the same instances.
     """
     from auv_dynamics.kinematics import jacobian
     from auv_guidance_mpc.penalty_fitness import quadratic_cost_kernel, QuadraticPenaltyFitness
@@ -174,11 +182,18 @@ def guidance_floors(apso: Any, qp_median: float, instances: list,
 
     cfg, pso = apso.config, apso.pso_config
     clock, rng = time.perf_counter, np.random.default_rng(4)
-    fit_t, loop_t, daqp_t = [], [], []
+    fit_t, loop_t, daqp_t, preview_t, cost_t, rows_t = [], [], [], [], [], []
     for t, eta, nu in instances:
-        preview = apso._preview(ref, float(t), float(eta[4]))
+        t0 = clock()
+        preview = apso._preview(ref, float(t), float(eta[4]))[0]
+        t1 = clock()
         quad = apso.model.quadratic_cost(jacobian(eta), eta, nu, preview, apso._gx, apso._gdv)
+        t2 = clock()
         cons = apso.model.constraints(eta, nu, cfg.dv_max, cfg.v_max, cfg.theta_max)
+        t3 = clock()
+        preview_t.append(t1 - t0)
+        cost_t.append(t2 - t1)
+        rows_t.append(t3 - t2)
         rows = cons.without_redundant_rows()
         fit = QuadraticPenaltyFitness(quad.Hq, quad.f, quad.const, rows.A, rows.lower,
                                       rows.upper, cfg.penalty)
@@ -200,7 +215,8 @@ def guidance_floors(apso: Any, qp_median: float, instances: list,
         res = solve_qp(quad.Hq, quad.f, cons.A, cons.lower, cons.upper, cons.lb, cons.ub)
         daqp_t.append(res.solve_time_s)
     out = {'swarm_fitness_ms': stats(fit_t, 1e3), 'swarm_loop_ms': stats(loop_t, 1e3),
-           'qp_daqp_ms': stats(daqp_t, 1e3)}
+           'qp_daqp_ms': stats(daqp_t, 1e3), 'qp_preview_ms': stats(preview_t, 1e3),
+           'qp_cost_ms': stats(cost_t, 1e3), 'qp_rows_ms': stats(rows_t, 1e3)}
     out['qp_build_ms'] = {'median': qp_median - out['qp_daqp_ms']['median']}
     return out
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ['BUSY', 'BUSY_KEY', 'RECORDED_PER_100S', 'SPEEDUP_TARGET', 'STEPS_PER_100S',
-           'TARGETS', 'evaluate_targets', 'format_table']
+__all__ = ['BUSY', 'BUSY_KEY', 'RECORDED_PER_100S', 'REALTIME_HOPS', 'SPEEDUP_TARGET',
+           'STEPS_PER_100S', 'TARGETS', 'evaluate_targets', 'format_table']
 
 #: Processes spinning on the CPU during the second real-time latency run (issue 16: 'idle and
 #: with two busy processes'), and the key of that run in ``bench.json``.
@@ -22,8 +22,8 @@ TARGETS = (
     ('exact QP step, median', 'guidance_step_ms.qp.median', '<=', 0.1, 'ms'),
     ('in-process real-time factor', 'inprocess_realtime_factor', '>=', 50.0, ''),
     ('lockstep graph real-time factor', 'graph_realtime_factor', '>=', 10.0, ''),
-    ('lockstep graph step / transport floor (4 bare hops)', 'graph_floor_ratio', '<=', 1.3,
-     ''),
+    ('lockstep graph step / transport floor (its hops of a bare hop)', 'graph_floor_ratio',
+     '<=', 1.3, ''),
     ('odometry-to-setpoint latency p99 at the allocator', 'allocator_latency_ms.p99', '<=',
      2.0, 'ms'),
     ('same, two busy processes', f'{BUSY_KEY}.allocator_latency_ms.p99', '<=', 2.0, 'ms'),
@@ -54,6 +54,10 @@ RECORDED_PER_100S = 11 * 10_001 + 2
 #: Plant and velocity-loop steps per 100 s of scenario at the 10 ms step.
 STEPS_PER_100S = 10_000
 
+#: Sequential hops from the odometry to the allocator's setpoints in real time (the velocity
+#: controller waits for the guidance's answer to each sample: no held command there).
+REALTIME_HOPS = 3
+
 
 def _limit(name: str, r: dict[str, Any]) -> str:
     """What stops a target that is not met, from the figures of the same run: a measured
@@ -67,20 +71,36 @@ def _limit(name: str, r: dict[str, Any]) -> str:
     try:
         if name.startswith(('APSO', 'PSO')):
             draw, loop = get('swarm_draw_ms.median'), get('swarm_loop_ms.median')
-            return (f'floor: seeded draw {draw:.3f} + compiled loop {loop:.3f} = '
-                    f"{draw + loop:.3f} ms (APSO's; the replayed draw order and the BLAS "
-                    'rounding kept), the rest the problem build')
+            return (f"floor: compiled loop {loop:.3f} ms (APSO's; the BLAS rounding kept; the "
+                    f'seeded draw, {draw:.3f} ms, is made between solves), the rest the '
+                    'problem build')
         if name.startswith('exact QP'):
+            build = [get(f'qp_{k}_ms.median') for k in ('preview', 'cost', 'rows')]
+            rest = get('qp_build_ms.median') - sum(build)
             return (f"DAQP {get('qp_daqp_ms.median'):.3f} ms + build "
-                    f"{get('qp_build_ms.median'):.3f} ms of small numpy calls and Python: "
-                    'no floor reached')
+                    f"{get('qp_build_ms.median'):.3f} ms: preview {build[0]:.3f}, cost "
+                    f'{build[1]:.3f}, rows {build[2]:.3f}, the rest {rest:.3f} (validation, '
+                    'clipping, objective, predicted path, result); the preview and the cost '
+                    "are the swarm solvers' too, kept in numpy for the rounding their "
+                    'reference results replay: no floor reached')
         if name.startswith('lockstep graph'):
-            return (f"4 bare hops {get('graph_floor_ms'):.2f} ms of a "
-                    f"{get('graph_step_ms'):.2f} ms step: the rest is the six nodes' "
-                    f"callbacks on {get('machine.cores'):.0f} cores, no floor reached")
+            hops = (f"{get('graph_hops_per_step'):.2f} bare hops a step "
+                    f"{get('graph_floor_ms'):.2f} ms of a {get('graph_step_ms'):.2f} ms step")
+            cpu = _lookup(r, 'graph_cpu_floor_ms')
+            if cpu is None:
+                return f"{hops}: the rest is the nodes' callbacks, no floor reached"
+            top = sorted(r['graph_cpu_ms_per_step'].items(), key=lambda kv: -kv[1])[:3]
+            return (f"{hops}; the nodes' CPU a step over {get('machine.cores'):.0f} cores "
+                    f'{cpu:.2f} ms (most: '
+                    + ', '.join(f'{n} {ms:.2f}' for n, ms in top)
+                    + ' ms): the callbacks (message conversions, executor, the laws) '
+                    f"{'bind' if cpu >= 0.8 * get('graph_step_ms') else 'run beside the hops'}"
+                    ', no floor reached')
         if name.startswith(('odometry-to-setpoint', 'same, two busy')):
-            return (f"2 hops of {get('hop_ms.median'):.3f} ms (p50) and 2 callbacks; the "
-                    'tail is the scheduling of the node processes: no floor reached')
+            return (f"{REALTIME_HOPS} hops (odometry -> guidance -> velocity controller -> "
+                    f"allocator) of a bare hop's {get('hop_ms.median'):.3f} / "
+                    f"{get('hop_ms.p99'):.3f} ms (p50 / p99) and 3 callbacks; the tail is "
+                    'the scheduling of the node processes: no floor reached')
         if name.startswith(('in-process real-time factor', 'in-process 100 s run, no bag')):
             plant, law = get('plant_step_us.median'), get('velocity_step_us.median')
             solve = get('guidance_step_ms.apso.median')
@@ -143,13 +163,14 @@ def format_table(r: dict[str, Any]) -> str:
          status['guidance_step_ms.pso.median']),
         ('APSO step vs its random draw', ms(g['apso']), 'draw ' + ms(r['swarm_draw_ms']),
          f"{r['apso_ratio_to_draw']:.1f}x", ''),
-        ('APSO floor: draw + loop', ms(g['apso']),
-         f"draw {r['swarm_draw_ms']['median']:.3f} + loop {r['swarm_loop_ms']['median']:.3f}"
-         f" ms (its fitness {r['swarm_fitness_ms']['median']:.3f})",
-         f"{(r['swarm_draw_ms']['median'] + r['swarm_loop_ms']['median']):.3f} ms", ''),
+        ('APSO floor: loop (draw between solves)', ms(g['apso']),
+         f"loop {r['swarm_loop_ms']['median']:.3f} ms (its fitness "
+         f"{r['swarm_fitness_ms']['median']:.3f}; draw {r['swarm_draw_ms']['median']:.3f})",
+         f"{r['swarm_loop_ms']['median']:.3f} ms", ''),
         ('QP step (median / p99)', ms(g['qp']),
-         f"DAQP {r['qp_daqp_ms']['median']:.3f} + build {r['qp_build_ms']['median']:.3f} ms",
-         '', status['guidance_step_ms.qp.median']),
+         f"DAQP {r['qp_daqp_ms']['median']:.3f} + build {r['qp_build_ms']['median']:.3f} ms "
+         f"(preview {r['qp_preview_ms']['median']:.3f}, cost {r['qp_cost_ms']['median']:.3f}, "
+         f"rows {r['qp_rows_ms']['median']:.3f})", '', status['guidance_step_ms.qp.median']),
         ('APSO gap to QP (median / max)',
          f"{r['apso_gap']['median']:.2e} / {r['apso_gap']['max']:.2e}", '', '', ''),
         ('PSO gap to QP (median / max)',
@@ -175,8 +196,19 @@ def format_table(r: dict[str, Any]) -> str:
          f"in-process with bag {r['inprocess_realtime_factor_recording']:.1f}",
          f"{r['graph_to_inprocess_ratio']:.1f}x wall", status['graph_realtime_factor']),
         ('lockstep graph step', f"{r['graph_step_ms']:.2f} ms",
-         f"4 bare hops {r['graph_floor_ms']:.2f} ms (hop p50 {r['hop_ms']['median']:.3f} ms)",
-         f"{r['graph_floor_ratio']:.1f}x", status['graph_floor_ratio']),
+         f"{r['graph_hops_per_step']:.2f} bare hops {r['graph_floor_ms']:.2f} ms (hop p50 "
+         f"{r['hop_ms']['median']:.3f} ms)", f"{r['graph_floor_ratio']:.1f}x",
+         status['graph_floor_ratio']),
+        ("bare hop p50, EventsExecutor (the nodes')", f"{r['hop_ms']['median']:.3f} ms",
+         f"SingleThreadedExecutor {r['hop_single_ms']['median']:.3f} ms",
+         f"{r['hop_ms']['median'] / r['hop_single_ms']['median']:.2f}x", ''),
+        ('CPU per round trip at one end, EventsExecutor', f"{r['hop_cpu_ms']:.3f} ms",
+         f"SingleThreadedExecutor {r['hop_cpu_single_ms']:.3f} ms",
+         f"{r['hop_cpu_ms'] / r['hop_cpu_single_ms']:.2f}x", ''),
+        ('lockstep graph CPU floor (CPU a step / cores)',
+         f"{r.get('graph_cpu_floor_ms', float('nan')):.2f} ms",
+         ', '.join(f'{n} {v:.2f}' for n, v in r.get('graph_cpu_ms_per_step', {}).items()),
+         '', ''),
         ('odom->setpoints at the allocator p50 / p99', pq(own),
          f'at a subscriber here {pq(lat)}', '', status['allocator_latency_ms.p99']),
         (f'same, {BUSY} busy processes', pq(busy['allocator_latency_ms']),

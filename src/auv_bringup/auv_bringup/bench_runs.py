@@ -9,6 +9,7 @@ the in-process ``BagWriter``.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import os
 import pathlib
@@ -28,10 +29,12 @@ from auv_bringup.scenario import load_controller, load_scenario, node_parameters
 from auv_msgs_py.contract import TOPICS
 
 __all__ = ['scenario_params', 'bench_inprocess', 'lockstep_span', 'bench_graph', 'BenchNode',
-           'bench_hop', 'graph_floor', 'LOCKSTEP_HOPS', 'bench_latency', 'bench_recorder']
+           'bench_hop', 'graph_floor', 'lockstep_hops', 'LOCKSTEP_HOPS', 'bench_latency',
+           'bench_recorder', 'ChildCpu']
 
-#: Sequential hops of one lockstep step: odometry -> guidance -> velocity controller ->
-#: allocator -> plant (the disturbance answers beside the guidance, off the critical path).
+#: Sequential hops of a lockstep step that waits for the guidance: odometry -> guidance ->
+#: velocity controller -> allocator -> plant (the disturbance answers beside the guidance,
+#: off the critical path).
 LOCKSTEP_HOPS = 4
 
 # Topic names from the contract table (a rename there fails here, at import).
@@ -62,15 +65,94 @@ def bench_inprocess(cfg: BenchConfig, out: pathlib.Path) -> dict[str, Any]:
             'recording_cost_ratio': recorded.wall_s / plain.wall_s}
 
 
-_MARK = re.compile(r'^\[\w+\] \[(\d+\.\d+)\] \[plant\]: (lockstep started|run finished)', re.M)
+# the plant's logger is named after its namespace: [auv.plant] in the graph, [plant] bare
+_MARK = re.compile(r'^\[\w+\] \[(\d+\.\d+)\] \[(?:[\w.]+\.)?plant\]: '
+                   r'(lockstep started|run finished)', re.M)
+
+
+def lockstep_marks(log: pathlib.Path) -> dict[str, float]:
+    """Log times [s, epoch] of the plant's 'lockstep started' and 'run finished' lines."""
+    return {m.group(2): float(m.group(1))
+            for m in _MARK.finditer(log.read_text(errors='replace'))}
 
 
 def lockstep_span(log: pathlib.Path) -> float | None:
     """Wall seconds between the plant's 'lockstep started' and 'run finished' log lines."""
-    marks = {m.group(2): float(m.group(1))
-             for m in _MARK.finditer(log.read_text(errors='replace'))}
+    marks = lockstep_marks(log)
     start, end = marks.get('lockstep started'), marks.get('run finished')
     return end - start if start is not None and end is not None and end > start else None
+
+
+def lockstep_hops(params: dict[str, dict], dt: float) -> float:
+    """Sequential hops per lockstep step, on average: :data:`LOCKSTEP_HOPS`, or, with the
+    command held between MPC solves (``command_hold`` set by the launcher), one less on every
+    step but the solves' (``LOCKSTEP_HOPS - 1 + dt / command_hold``)."""
+    from auv_bringup.launcher import graph_parameters
+
+    hold = graph_parameters(params, None, None, 'lockstep')['velocity_controller'].get(
+        'command_hold', 0.0)
+    return LOCKSTEP_HOPS - 1 + dt / hold if hold > 0.0 else float(LOCKSTEP_HOPS)
+
+
+class ChildCpu:
+    """CPU time (user + system) of this process's children, sampled from ``/proc`` on a
+    thread every ``period`` seconds while a graph runs: which node spends what."""
+
+    def __init__(self, period: float = 0.2) -> None:
+        self.period, self.samples = period, []   # (wall [s, epoch], {pid: (name, cpu [s])})
+        self._tick = os.sysconf('SC_CLK_TCK')
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def __enter__(self) -> ChildCpu:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        self._thread.join(5.0)
+
+    def _children(self) -> dict[int, tuple[str, float]]:
+        me, out = os.getpid(), {}
+        for entry in os.listdir('/proc'):
+            if not entry.isdigit():
+                continue
+            try:
+                stat = pathlib.Path(f'/proc/{entry}/stat').read_text()
+                argv = pathlib.Path(f'/proc/{entry}/cmdline').read_bytes().split(b'\0')
+            except OSError:                          # gone meanwhile
+                continue
+            fields = stat[stat.rindex(')') + 2:].split()
+            if int(fields[1]) != me:
+                continue
+            name = (argv[1] if len(argv) > 1 and argv[1] else argv[0]).decode(errors='replace')
+            out[int(entry)] = (name.rsplit('/', 1)[-1],
+                               (int(fields[11]) + int(fields[12])) / self._tick)
+        return out
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            self.samples.append((time.time(), self._children()))
+            self._stop.wait(self.period)
+
+    def between(self, start: float, end: float) -> tuple[float, dict[str, float]]:
+        """(wall seconds, CPU seconds by process name) from the first sample at or after
+        ``start`` to the last at or before ``end`` (epoch seconds); each process from its
+        first to its last sample in that window (one born or ended inside it is counted
+        while it was seen)."""
+        inside = [s for s in self.samples if start <= s[0] <= end]
+        if len(inside) < 2:
+            return 0.0, {}
+        first: dict[int, float] = {}
+        last: dict[int, tuple[str, float]] = {}
+        for _, seen in inside:
+            for pid, (name, cpu) in seen.items():
+                first.setdefault(pid, cpu)
+                last[pid] = (name, cpu)
+        used: dict[str, float] = {}
+        for pid, (name, cpu) in last.items():
+            used[name] = used.get(name, 0.0) + cpu - first[pid]
+        return inside[-1][0] - inside[0][0], used
 
 
 def bench_graph(cfg: BenchConfig, out: pathlib.Path, domain_id: int,
@@ -84,16 +166,29 @@ def bench_graph(cfg: BenchConfig, out: pathlib.Path, domain_id: int,
     from auv_bringup.launcher import launch_graph
 
     params = scenario_params(cfg, cfg.scenario_s, 'lockstep')
-    res = launch_graph(params, out / 'graph', bag=out / 'graph' / 'bag', mode='lockstep',
-                       domain_id=domain_id, timeout=60.0 + 5.0 * cfg.scenario_s)
+    with ChildCpu() as cpu:
+        res = launch_graph(params, out / 'graph', bag=out / 'graph' / 'bag', mode='lockstep',
+                           domain_id=domain_id, timeout=60.0 + 5.0 * cfg.scenario_s)
     if not res.ok:
         raise RuntimeError(f'lockstep graph failed: {res.message}; logs in {out / "graph"}')
     span = lockstep_span(pathlib.Path(res.logs['plant']))
     wall, source = (span, 'plant log: lockstep started -> run finished') if span else (
         res.wall_s, 'total wall of launch_graph (start-up included)')
-    return {'graph_wall_s': wall, 'graph_total_wall_s': res.wall_s, 'graph_timing': source,
-            'graph_realtime_factor': cfg.scenario_s / wall,
-            'graph_to_inprocess_ratio': wall / inprocess_wall}
+    dt = load_scenario(SCENARIO).dt
+    result = {'graph_wall_s': wall, 'graph_total_wall_s': res.wall_s, 'graph_timing': source,
+              'graph_realtime_factor': cfg.scenario_s / wall,
+              'graph_to_inprocess_ratio': wall / inprocess_wall,
+              'graph_hops_per_step': lockstep_hops(params, dt)}
+    marks = lockstep_marks(pathlib.Path(res.logs['plant']))
+    if 'lockstep started' in marks and 'run finished' in marks:
+        sampled, used = cpu.between(marks['lockstep started'], marks['run finished'])
+        if sampled > 0.0 and used:
+            steps = sampled / wall * cfg.scenario_s / dt     # steps inside the sampled window
+            result['graph_cpu_ms_per_step'] = {name: 1e3 * t / steps for name, t in
+                                               sorted(used.items())}
+            result['graph_cpu_floor_ms'] = (1e3 * sum(used.values()) / steps
+                                            / (os.cpu_count() or 1))
+    return result
 
 
 class BenchNode:
@@ -124,82 +219,119 @@ class BenchNode:
         self.rclpy.try_shutdown(context=self.context)
 
 
+# The two ends of the transport floor, each a process spinning the executor every node of
+# the graph spins (auv_msgs_py.node_main.make_executor), with the odometry's message and QoS.
 _ECHO = """
+import sys
 import rclpy
 from nav_msgs.msg import Odometry
-from rclpy.node import Node
+from auv_msgs_py.node_main import make_executor
 from auv_msgs_py.qos import qos_for
 rclpy.init()
-node = Node('bench_echo')
+node = rclpy.create_node('bench_echo')
 qos = qos_for('/auv/odometry')
 pong = node.create_publisher(Odometry, '/bench/pong', qos)
 node.create_subscription(Odometry, '/bench/ping', pong.publish, qos)
+executor, _ = make_executor(sys.argv[1])
+executor.add_node(node)
 try:
-    rclpy.spin(node)
+    while True:
+        executor.spin_once(timeout_sec=0.05)
 except KeyboardInterrupt:
     pass
 """
 
+_PING = """
+import json, sys, time
+import rclpy
+from nav_msgs.msg import Odometry
+from auv_msgs_py.node_main import make_executor
+from auv_msgs_py.qos import qos_for
+choice, n_warm, n = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+rclpy.init()
+node = rclpy.create_node('bench_ping')
+qos = qos_for('/auv/odometry')
+got = []
+pub = node.create_publisher(Odometry, '/bench/ping', qos)
+node.create_subscription(Odometry, '/bench/pong', lambda m: got.append(time.perf_counter()),
+                         qos)
+executor, _ = make_executor(choice)
+executor.add_node(node)
+end = time.monotonic() + 30.0
+while not (pub.get_subscription_count() and node.count_publishers('/bench/pong')):
+    if time.monotonic() > end:
+        sys.exit('bench ping: the echo node did not connect within 30 s')
+    executor.spin_once(timeout_sec=0.05)
+msg, rtt, cpu = Odometry(), [], 0.0
+for k in range(n_warm + n):
+    if k == n_warm:
+        cpu = time.process_time()
+    got.clear()
+    t0 = time.perf_counter()
+    pub.publish(msg)
+    deadline = t0 + 2.0
+    while not got and time.perf_counter() < deadline:
+        executor.spin_once(timeout_sec=0.01)
+    if got and k >= n_warm:                # a lost sample (best effort) is not one
+        rtt.append(got[0] - t0)
+print(json.dumps({'rtt': rtt, 'cpu_s': time.process_time() - cpu}))
+"""
 
-def bench_hop(cfg: BenchConfig, bench: BenchNode, domain_id: int) -> dict[str, Any]:
+
+def _round_trips(choice: str, n_warm: int, n: int, domain_id: int) -> dict[str, Any]:
+    """Round trips [s] of ``n`` Odometry messages between a ping and an echo process that
+    spin the executor ``choice``, and the ping's CPU seconds over them."""
+    env = {**os.environ, 'ROS_DOMAIN_ID': str(domain_id)}
+    echo = subprocess.Popen([sys.executable, '-c', _ECHO, choice], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        ping = subprocess.run([sys.executable, '-c', _PING, choice, str(n_warm), str(n)],
+                              env=env, capture_output=True, text=True, timeout=120.0)
+    finally:
+        echo.send_signal(signal.SIGINT)
+        try:
+            echo.wait(10.0)
+        except subprocess.TimeoutExpired:
+            echo.kill()
+            echo.wait()
+    if ping.returncode != 0:
+        raise RuntimeError(f'bench hop ({choice}): the ping node failed ({ping.returncode}): '
+                           f'{ping.stderr[-500:]}')
+    out = json.loads(ping.stdout.strip().splitlines()[-1])
+    if len(out['rtt']) < n // 2:
+        raise RuntimeError(f"bench hop ({choice}): only {len(out['rtt'])} of {n} round trips "
+                           'came back')
+    return out
+
+
+def bench_hop(cfg: BenchConfig, domain_id: int) -> dict[str, Any]:
     """The transport floor: one bare rclpy hop between two processes, as the graph's.
 
-    An echo node in a child process (rclpy, ``SingleThreadedExecutor``, the odometry's QoS)
-    returns every ``nav_msgs/Odometry`` it gets; this process sends one at a time and waits
-    for it. ``hop_ms`` = half the round trip (the same message, executor and transport as a
-    hop of the lockstep graph, without any computation).
+    An echo node in a child process returns every ``nav_msgs/Odometry`` it gets; a ping
+    node in another sends one at a time and waits for it. Both spin the graph's executor
+    (:func:`auv_msgs_py.node_main.make_executor`, the ``EventsExecutor``) with the
+    odometry's QoS, so ``hop_ms`` = half the round trip is a hop of the lockstep graph
+    without any computation; ``hop_cpu_ms`` is the ping's CPU per round trip (one publish,
+    one message taken). The same with both ends on the ``SingleThreadedExecutor``
+    (``AUV_EXECUTOR=single``) gives ``hop_single_ms`` and ``hop_cpu_single_ms``, the
+    baseline of the executor choice.
     """
-    from nav_msgs.msg import Odometry
-
-    from auv_msgs_py.qos import qos_for
-
-    env = {**os.environ, 'ROS_DOMAIN_ID': str(domain_id)}
-    proc = subprocess.Popen([sys.executable, '-c', _ECHO], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    got = threading.Event()
-    qos = qos_for(ODOMETRY)
-    pub = bench.node.create_publisher(Odometry, '/bench/ping', qos)
-    sub = bench.node.create_subscription(Odometry, '/bench/pong', lambda _m: got.set(), qos)
     n_warm, n = (5, 50) if cfg.quick else (50, 1000)
-    rtt: list[float] = []
-    try:
-        end = time.monotonic() + 30.0
-        while not (pub.get_subscription_count() and sub.get_publisher_count()):
-            if proc.poll() is not None:
-                err = proc.stderr.read().decode(errors='replace') if proc.stderr else ''
-                raise RuntimeError(f'bench echo node exited ({proc.returncode}): {err[-500:]}')
-            if time.monotonic() > end:
-                raise RuntimeError('bench echo node did not connect within 30 s')
-            time.sleep(0.05)
-        msg = Odometry()
-        for k in range(n_warm + n):
-            got.clear()
-            t0 = time.perf_counter()
-            pub.publish(msg)
-            if not got.wait(2.0):
-                continue                           # lost (best effort): not a sample
-            if k >= n_warm:
-                rtt.append(time.perf_counter() - t0)
-    finally:
-        bench.node.destroy_publisher(pub)
-        bench.node.destroy_subscription(sub)
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(10.0)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-    if len(rtt) < n // 2:
-        raise RuntimeError(f'bench hop: only {len(rtt)} of {n} round trips came back')
-    return {'hop_ms': stats(np.asarray(rtt) * 0.5, 1e3)}
+    result: dict[str, Any] = {}
+    for choice, suffix in (('events', ''), ('single', '_single')):
+        out = _round_trips(choice, n_warm, n, domain_id)
+        result[f'hop{suffix}_ms'] = stats(np.asarray(out['rtt']) * 0.5, 1e3)
+        result[f'hop_cpu{suffix}_ms'] = 1e3 * out['cpu_s'] / len(out['rtt'])
+    return result
 
 
 def graph_floor(results: dict[str, Any], cfg: BenchConfig) -> dict[str, Any]:
-    """The lockstep graph's step time against its transport floor, ``LOCKSTEP_HOPS`` bare
-    hops: ``graph_floor_ratio`` = (graph wall / steps) / (hops x median hop)."""
+    """The lockstep graph's step time against its transport floor, its sequential hops per
+    step (:func:`lockstep_hops`) of a bare hop each: ``graph_floor_ratio`` = (graph wall /
+    steps) / (hops per step x median hop)."""
     steps = cfg.scenario_s / load_scenario(SCENARIO).dt
     step_ms = results['graph_wall_s'] / steps * 1e3
-    floor_ms = LOCKSTEP_HOPS * results['hop_ms']['median']
+    floor_ms = results['graph_hops_per_step'] * results['hop_ms']['median']
     return {'graph_step_ms': step_ms, 'graph_floor_ms': floor_ms,
             'graph_floor_ratio': step_ms / floor_ms}
 

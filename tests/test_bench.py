@@ -282,7 +282,7 @@ def test_graph_limit_names_the_hops_and_the_nodes_cpu():
     limit = evaluate_targets(results)['lockstep graph real-time factor']['limit']
     assert '3.01 bare hops a step 1.00 ms of a 5.00 ms step' in limit
     assert 'over 2 cores 4.50 ms (most: guidance 3.00, recorder 2.00' in limit
-    assert 'bind' in limit                                   # 4.5 >= 0.8 x 5 ms
+    assert limit.startswith('floor: ') and '90% of the step' in limit  # 4.5 >= 0.8 x 5 ms
     results['graph_cpu_floor_ms'] = 2.0
     assert 'run beside the hops' in evaluate_targets(results)[
         'lockstep graph real-time factor']['limit']

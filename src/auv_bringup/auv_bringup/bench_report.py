@@ -90,12 +90,15 @@ def _limit(name: str, r: dict[str, Any]) -> str:
             if cpu is None:
                 return f"{hops}: the rest is the nodes' callbacks, no floor reached"
             top = sorted(r['graph_cpu_ms_per_step'].items(), key=lambda kv: -kv[1])[:3]
-            return (f"{hops}; the nodes' CPU a step over {get('machine.cores'):.0f} cores "
-                    f'{cpu:.2f} ms (most: '
-                    + ', '.join(f'{n} {ms:.2f}' for n, ms in top)
-                    + ' ms): the callbacks (message conversions, executor, the laws) '
-                    f"{'bind' if cpu >= 0.8 * get('graph_step_ms') else 'run beside the hops'}"
-                    ', no floor reached')
+            cpu_text = (f"the nodes' CPU a step over {get('machine.cores'):.0f} cores "
+                        f'{cpu:.2f} ms (most: ' + ', '.join(f'{n} {ms:.2f}' for n, ms in top)
+                        + ' ms)')
+            if cpu >= 0.8 * get('graph_step_ms'):
+                return (f'floor: {cpu_text}, {cpu / get("graph_step_ms"):.0%} of the step: '
+                        'the callbacks (message conversions, executor, the laws) bind it on '
+                        f'every core, not the {hops}')
+            return (f'{hops}; {cpu_text}: the callbacks run beside the hops, no floor '
+                    'reached')
         if name.startswith(('odometry-to-setpoint', 'same, two busy')):
             return (f"{REALTIME_HOPS} hops (odometry -> guidance -> velocity controller -> "
                     f"allocator) of a bare hop's {get('hop_ms.median'):.3f} / "

@@ -96,9 +96,9 @@ def test_no_wall_clock_latency_under_sim_time(graph_runs):
 
 def test_every_topic_recorded_every_step(graph_runs, report):
     """Every step's odometry (301 distinct stamps) and every other topic at least once a
-    step. A step the plant re-sent (lockstep: an answer missing within its wait, e.g. the
-    first solve of a process that loads its compiled kernels) is recorded twice, as it was
-    sent twice, so the message counts may exceed 301 by the re-sends."""
+    step. A step the plant re-sent (lockstep: an answer missing within its wait, e.g. on a
+    loaded machine) is recorded twice, as it was sent twice, so the message counts may
+    exceed 301 by the re-sends."""
     bag = graph_runs['graph_a'][0] / 'bag'
     meta = yaml.safe_load((bag / 'metadata.yaml').read_text())
     info = meta['rosbag2_bagfile_information']
@@ -114,6 +114,20 @@ def test_every_topic_recorded_every_step(graph_runs, report):
                  '/auv/disturbance/current', '/auv/guidance/status'):
         assert counts[name] >= 300, (name, counts[name])
     assert counts['/auv/run_manifest'] == 1
+
+
+def test_nodes_load_their_kernels_before_they_subscribe(graph_runs):
+    """The stepping nodes warm their compiled kernels up at start-up (node_main.warm_up;
+    tests/test_kernel_warmup.py checks that a warmed run loads none), before their ready
+    line, i.e. before their subscriptions exist."""
+    for node in ('plant', 'guidance', 'velocity_controller', 'allocator'):
+        (log,) = graph_runs['graph_a'][0].glob(f'**/logs/{node}.log')
+        lines = log.read_text().splitlines()
+        warmed = [i for i, line in enumerate(lines) if 'compiled kernels loaded in' in line]
+        assert len(warmed) == 1, (node, lines[:20])
+        if node != 'allocator':                # a managed node: no ready line of its own
+            ready = [i for i, line in enumerate(lines) if ' ready: ' in line]
+            assert ready and warmed[0] < ready[0], (node, lines[:20])
 
 
 def test_metrics_json_equals_independent_recomputation(tmp_path):

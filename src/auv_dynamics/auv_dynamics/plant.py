@@ -131,6 +131,14 @@ class Plant:
         self._t_base = 0.0       # time reached by advance(); step() counts dt from here
         self._steps = 0
 
+    def warm_up(self) -> None:
+        """Load the compiled kernels of the integration (numba's on-disk cache, read at a
+        kernel's first call) before the first step: a step and an advance of a throwaway
+        plant of the same parameters. This plant's state is untouched."""
+        plant = Plant(self.model.params, dt=self.dt, substeps=self.substeps)
+        plant.step(np.zeros(5))
+        plant.advance(self.dt, np.zeros(5))
+
     @property
     def t(self) -> float:
         """Simulation time [s]: ``step count * dt`` (no accumulated rounding) after the

@@ -63,7 +63,7 @@ from auv_msgs_py.diagnostics_node import NodeDiagnostics
 from auv_msgs_py.geometry import time_to_ns
 from auv_msgs_py.input_guards import InputWatchdog, RejectionLog
 from auv_msgs_py.install_paths import default_config_path
-from auv_msgs_py.node_main import ends_run, run_node, RunFinished, StartupError
+from auv_msgs_py.node_main import ends_run, run_node, RunFinished, StartupError, warm_up
 from auv_msgs_py.params import declare, values
 from auv_msgs_py.qos import publisher, subscription
 
@@ -89,6 +89,7 @@ class PlantNode(Node):
         except (ConfigError, ValueError, TypeError) as exc:
             raise StartupError(f'plant: {exc}') from None
         self.cfg = cfg
+        warm_up(self, self.plant)                   # before the first step
         self.dt_ns = time_to_ns(cfg['dt'])
         self.step_index = 0
         self.progress_every = max(1, int(round(5.0 / cfg['dt'])))   # log every 5 s sim time

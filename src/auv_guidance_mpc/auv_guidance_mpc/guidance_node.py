@@ -57,7 +57,7 @@ from auv_msgs_py.diagnostics import Series, SOLVE_TIME_WARN_FRACTION, Threshold,
 from auv_msgs_py.diagnostics_node import NodeDiagnostics
 from auv_msgs_py.input_guards import InputWatchdog, RejectionLog, StampedAnswers
 from auv_msgs_py.navigation import derived_timeout, RollMonitor
-from auv_msgs_py.node_main import run_node, StartupError
+from auv_msgs_py.node_main import run_node, StartupError, warm_up
 from auv_msgs_py.params import declare, values
 from auv_msgs_py.qos import odometry_qos, publisher, subscription
 
@@ -88,6 +88,7 @@ class GuidanceNode(Node):
         except (TypeError, ValueError) as exc:
             raise StartupError(f'guidance: {exc}') from None
         self.cfg = cfg
+        warm_up(self, self.loop)                    # before the first sample can arrive
         self.roll_monitor = RollMonitor()
         self.pub_cmd = publisher(self, 'cmd_vel')
         self.pub_ref = publisher(self, 'guidance/reference')

@@ -200,6 +200,13 @@ class GuidanceLoop:
         if self.mpc is not None:
             self.mpc.reset()
 
+    def warm_up(self) -> None:
+        """Load the compiled kernels of this loop's laws (numba's on-disk cache, read at a
+        kernel's first call: a few tenths of a second in a fresh process) before the first
+        sample: one update of a throwaway loop of the same settings, at rest at t = 0. This
+        loop, its reference and its seeded generator are untouched."""
+        GuidanceLoop(self.settings).update(0, np.zeros(5), np.zeros(5))
+
     # -- operator control ---------------------------------------------------------------------
     @property
     def active_reference(self) -> Trajectory:

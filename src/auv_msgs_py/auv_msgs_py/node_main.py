@@ -18,6 +18,10 @@ Performance). ``AUV_EXECUTOR=single`` chooses the ``SingleThreadedExecutor``; an
 without the ``EventsExecutor`` falls back to it with a warning. A callback ends the run by
 raising :class:`RunFinished` under :func:`ends_run`.
 
+Kernels: a node built on the numba-compiled libraries calls :func:`warm_up` on the objects it
+steps before it subscribes, so that its first sample is not the one that loads their machine
+code from the cache.
+
 A node leaves ``ROS_AUTOMATIC_DISCOVERY_RANGE`` alone (the ROS default reaches other hosts):
 the project's entry points (``env.sh``, the Makefile, the launcher, the tests) set
 ``LOCALHOST`` unless the user chose a range.
@@ -45,10 +49,11 @@ import functools
 import os
 import signal
 import sys
+import time
 from typing import Any
 
 __all__ = ['run_node', 'StartupError', 'RunFinished', 'ends_run', 'REALTIME_PRIORITY_ENV',
-           'PARENT_PID_ENV', 'EXECUTOR_ENV', 'make_executor']
+           'PARENT_PID_ENV', 'EXECUTOR_ENV', 'make_executor', 'warm_up']
 
 #: Environment variable: ``SCHED_FIFO`` priority of the node's process (unset or 0: normal).
 REALTIME_PRIORITY_ENV = 'AUV_REALTIME_PRIORITY'
@@ -150,6 +155,24 @@ def run_node(factory: Callable[[], object], args: list[str] | None = None) -> in
             node.destroy_node()
         rclpy.try_shutdown()
     return status
+
+
+def warm_up(node: Any, *objects: Any) -> float:
+    """Call ``warm_up()`` of each library object a node steps (loading their compiled
+    kernels from numba's cache, which a kernel's first call would do at the first sample)
+    before the node subscribes; log how long it took. A warm-up that fails is logged as a
+    warning and the node goes on (the first sample then loads the kernels, late). Returns
+    the seconds spent."""
+    t0 = time.perf_counter()
+    for obj in objects:
+        try:
+            obj.warm_up()
+        except Exception as exc:  # noqa: BLE001 (an optimisation: never a reason to stop)
+            node.get_logger().warning(f'kernel warm-up of {type(obj).__name__} failed '
+                                      f'({exc}); its first step loads them')
+    spent = time.perf_counter() - t0
+    node.get_logger().info(f'compiled kernels loaded in {spent:.2f} s')
+    return spent
 
 
 def make_executor(choice: str) -> tuple[Any, str]:

@@ -257,6 +257,11 @@ class ThrustAllocator:
         """Effective upper thrust limits [N], shape (5,); 0 for disabled thrusters."""
         return self._upper.copy()
 
+    def warm_up(self) -> None:
+        """Load the compiled allocation kernel (numba's on-disk cache, read at its first
+        call) before the first wrench: one allocation of a zero wrench (stateless)."""
+        self.allocate(np.zeros(_N))
+
     def allocate(self, tau: ArrayLike) -> AllocationResult:
         """Allocate and saturate a requested wrench.
 

@@ -47,7 +47,7 @@ from auv_msgs_py.diagnostics import SATURATION_WARN_SHARE, Series, Threshold, WA
 from auv_msgs_py.diagnostics_node import NodeDiagnostics
 from auv_msgs_py.input_guards import InputWatchdog, RejectionLog
 from auv_msgs_py.install_paths import default_config_path
-from auv_msgs_py.node_main import run_node
+from auv_msgs_py.node_main import run_node, warm_up
 from auv_msgs_py.qos import publisher, subscription
 from auv_thrust_alloc.managed_node import ManagedNode
 from auv_thrust_alloc.node_config import allocator_from_params, PARAMS, status_fields
@@ -81,6 +81,7 @@ class AllocatorNode(ManagedNode):
             self.allocator = allocator_from_params(cfg, thr)
         except (ConfigError, ValueError, TypeError) as exc:
             raise ConfigError(f'allocator: {path}: {exc}') from None
+        warm_up(self, self.allocator)                # before the first wrench
         self.cfg = cfg
         self.armed = False
         self.last_stamp = None

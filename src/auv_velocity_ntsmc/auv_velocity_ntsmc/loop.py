@@ -172,6 +172,14 @@ class VelocityLoop:
         if hasattr(self.controller, '_tau_prev'):
             self.controller._tau_prev = None
 
+    def warm_up(self) -> None:
+        """Load the compiled kernels of this loop's law (numba's on-disk cache, read at a
+        kernel's first call) before the first sample: two updates of a throwaway loop of the
+        same settings, at rest. This loop's state is untouched."""
+        loop = VelocityLoop(self.settings)
+        for ns in (0, int(round(self.settings.dt * 1e9))):
+            loop.update(ns, np.zeros(5), np.zeros(5), np.zeros(5))
+
     def update(self, ns: int, eta: NDArray[np.float64], nu: NDArray[np.float64],
                v_cmd: NDArray[np.float64]) -> tuple[NDArray[np.float64], dict]:
         """Wrench [N, N m] (5,) and labelled status for the sample at ``ns`` [ns].

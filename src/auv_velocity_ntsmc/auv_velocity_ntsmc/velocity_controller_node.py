@@ -76,7 +76,7 @@ from auv_msgs_py.geometry import body_wrench
 from auv_msgs_py.input_guards import InputWatchdog, RejectionLog, StampedAnswers
 from auv_msgs_py.install_paths import default_config_path
 from auv_msgs_py.navigation import derived_timeout, RollMonitor
-from auv_msgs_py.node_main import run_node, StartupError
+from auv_msgs_py.node_main import run_node, StartupError, warm_up
 from auv_msgs_py.params import declare, values
 from auv_msgs_py.qos import odometry_qos, publisher, subscription
 from auv_velocity_ntsmc.loop import NO_CURRENT, VelocityLoop
@@ -105,6 +105,7 @@ class VelocityControllerNode(Node):
         except (TypeError, ValueError) as exc:
             raise StartupError(f'velocity_controller: {exc}') from None
         self.cfg = cfg
+        warm_up(self, self.loop)                    # before the first sample can arrive
         self.odom: dict[int, tuple] = {}
         self.cmd: dict[int, np.ndarray] = {}
         self.roll: dict[int, float] = {}         # stamp -> roll of the odometry sample

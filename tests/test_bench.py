@@ -10,7 +10,7 @@ from graph_util import DOMAIN_ID, ROOT, ros_env
 import pytest
 
 from auv_bringup.bench import main
-from auv_bringup.bench_report import evaluate_targets, TARGETS
+from auv_bringup.bench_report import BUSY_KEY, evaluate_targets, TARGETS
 from auv_bringup.bench_runs import lockstep_span
 
 #: Keys of issue 7 and of the benchmark brief (dotted paths into bench.json).
@@ -27,7 +27,8 @@ REQUIRED += ['apso_ratio_to_qp', 'apso_gap.median', 'apso_gap.max', 'pso_gap.med
              'recorder_msgs_per_s', 'bag_writer_msgs_per_s', 'machine.cores',
              'hop_ms.median', 'hop_single_ms.median', 'hop_cpu_ms', 'hop_cpu_single_ms',
              'graph_hops_per_step', 'graph_cpu_floor_ms', 'qp_preview_ms.median',
-             'qp_cost_ms.median', 'qp_rows_ms.median',
+             'qp_cost_ms.median', 'qp_rows_ms.median', 'solve_share',
+             'allocator_latency_held_ms.p99', 'latency_busy2.solve_share',
              'machine.cpu_model', 'git_commit', 'targets']
 GAPS = ('apso_gap', 'pso_gap', 'improved_gap')  # >= 0 up to the QP tolerance; 0 is allowed
 NOT_IN_QUICK = {'sweep speed-up, 2 Dask workers / 1'}   # targets a --quick run leaves out
@@ -95,6 +96,8 @@ def test_bench_json_is_well_formed(quick_bench):
         assert math.isfinite(value), f'{path} = {value}'
         if path.startswith(GAPS):
             assert value >= -1e-6, f'{path} = {value}'
+        elif path.endswith('solve_share'):                 # a fraction; 0 in a short window
+            assert 0.0 <= value <= 1.0, f'{path} = {value}'
         elif not path.startswith(('machine.load_average', 'domain_id')):
             assert value > 0, f'{path} = {value}'
         checked += 1
@@ -158,6 +161,24 @@ def test_a_target_not_met_names_what_stops_it_from_the_same_run():
     got = evaluate_targets(results)
     assert got['APSO 100 x 50 step, median']['limit'] == ''
     assert got['lockstep graph real-time factor']['limit'] == ''
+
+
+def test_the_latency_limit_splits_the_samples_by_the_solve_on_their_path():
+    """The p99 latency row: the samples the MPC solved on against those answered with the
+    held command; a floor only when the held ones meet the bound (then the solves set it)."""
+    hop = {'hop_ms': {'median': 0.17, 'p99': 0.27}, 'guidance_step_ms': {'apso': {'median': 0.66}}}
+    run = {'allocator_latency_ms': {'p99': 2.8}, 'solve_share': 0.0099,
+           'allocator_latency_solve_ms': {'p50': 2.6}, 'allocator_latency_held_ms': {'p99': 1.9}}
+    results = {**hop, **run, BUSY_KEY: {**run, 'allocator_latency_held_ms': {'p99': 2.4}}}
+    got = evaluate_targets(results)
+    idle = got['odometry-to-setpoint latency p99 at the allocator']['limit']
+    assert idle.startswith('floor: the 1.0% of the samples the MPC solves on')
+    assert 'p50 2.60 ms; an APSO step alone 0.660 ms' in idle and 'p99 1.90 ms' in idle
+    busy = got['same, two busy processes']['limit']          # held 2.4 ms > 2 ms: no floor
+    assert not busy.startswith('floor') and 'p99 2.40 ms' in busy and 'no floor' in busy
+    del results['solve_share']                               # not split: the hops alone
+    assert evaluate_targets(results)['odometry-to-setpoint latency p99 at the allocator'][
+        'limit'].startswith('3 hops')
 
 
 def test_lockstep_span_reads_the_plant_log(tmp_path):

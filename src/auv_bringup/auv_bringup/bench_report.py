@@ -100,10 +100,27 @@ def _limit(name: str, r: dict[str, Any]) -> str:
             return (f'{hops}; {cpu_text}: the callbacks run beside the hops, no floor '
                     'reached')
         if name.startswith(('odometry-to-setpoint', 'same, two busy')):
-            return (f"{REALTIME_HOPS} hops (odometry -> guidance -> velocity controller -> "
+            hops = (f"{REALTIME_HOPS} hops (odometry -> guidance -> velocity controller -> "
                     f"allocator) of a bare hop's {get('hop_ms.median'):.3f} / "
-                    f"{get('hop_ms.p99'):.3f} ms (p50 / p99) and 3 callbacks; the tail is "
-                    'the scheduling of the node processes: no floor reached')
+                    f"{get('hop_ms.p99'):.3f} ms (p50 / p99) and 3 callbacks")
+            run = '' if name.startswith('odometry') else f'{BUSY_KEY}.'
+            share = _lookup(r, f'{run}solve_share')
+            held = _lookup(r, f'{run}allocator_latency_held_ms.p99')
+            solve = _lookup(r, f'{run}allocator_latency_solve_ms.p50')
+            if share is None or held is None or solve is None:
+                return (f'{hops}; the tail is the scheduling of the node processes: no floor '
+                        'reached')
+            apso = get('guidance_step_ms.apso.median')
+            split = (f'the {share:.1%} of the samples the MPC solves on carry the solve (their '
+                     f'p50 {solve:.2f} ms; an APSO step alone {apso:.3f} ms), the samples '
+                     f'answered with the held command p99 {held:.2f} ms')
+            bound = next(t[3] for t in TARGETS if t[0] == name)
+            if held <= bound:
+                return (f'floor: {split}, within the target: the p99 of all is set by the '
+                        'samples whose answer waits for a solve (stamp mode: the command of '
+                        'the same stamp)')
+            return (f'{split}; {hops}; the tail is the scheduling of the node processes: no '
+                    'floor reached')
         if name.startswith(('in-process real-time factor', 'in-process 100 s run, no bag')):
             plant, law = get('plant_step_us.median'), get('velocity_step_us.median')
             solve = get('guidance_step_ms.apso.median')
@@ -155,6 +172,7 @@ def format_table(r: dict[str, Any]) -> str:
     def us(d: dict[str, float]) -> str:
         return f"{d['median']:.1f} / {d['p99']:.1f} us"
     lat, odo, own = r['latency_ms'], r['odometry_latency_ms'], r['allocator_latency_ms']
+    nan = {'p50': float('nan'), 'p99': float('nan')}      # a split not measured
     busy = r[BUSY_KEY]
 
     def pq(d: dict[str, float]) -> str:
@@ -218,6 +236,11 @@ def format_table(r: dict[str, Any]) -> str:
          f"at a subscriber here {pq(busy['latency_ms'])}",
          f"{busy['allocator_latency_ms']['p99'] / own['p99']:.1f}x p99",
          status[f'{BUSY_KEY}.allocator_latency_ms.p99']),
+        ('same, samples with a solve / held command p50',
+         ' / '.join(f"{own_part['p50']:.2f}" for own_part in (
+             r.get('allocator_latency_solve_ms', nan), r.get('allocator_latency_held_ms', nan)))
+         + ' ms', f"solve share {r.get('solve_share', float('nan')):.1%}; held p99 "
+         f"{r.get('allocator_latency_held_ms', nan)['p99']:.2f} ms", '', ''),
         ('odom->setpoint arrival p50 / p99', pq(lat),
          f'odometry {pq(odo)}', f"{r['latency_ratio_to_odometry']:.1f}x", ''),
         ('recorder zero-loss rate', f"{r['recorder_msgs_per_s']:.0f} msg/s",

@@ -38,9 +38,9 @@ __all__ = ['scenario_params', 'bench_inprocess', 'lockstep_span', 'bench_graph',
 LOCKSTEP_HOPS = 4
 
 # Topic names from the contract table (a rename there fails here, at import).
-SETPOINT, ODOMETRY, RECORDER_READY, THRUSTER_STATUS = (TOPICS[n].name for n in (
-    '/auv/thrusters/setpoint', '/auv/odometry', '/auv/recorder/ready',
-    '/auv/thrusters/status'))
+SETPOINT, ODOMETRY, RECORDER_READY, THRUSTER_STATUS, GUIDANCE_STATUS = (
+    TOPICS[n].name for n in ('/auv/thrusters/setpoint', '/auv/odometry', '/auv/recorder/ready',
+                             '/auv/thrusters/status', '/auv/guidance/status'))
 
 
 def scenario_params(cfg: BenchConfig, duration: float, mode: str) -> dict[str, dict]:
@@ -356,7 +356,11 @@ def bench_latency(cfg: BenchConfig, out: pathlib.Path, bench: BenchNode,
     ``/auv/thrusters/status``: ROS time at its publication of the setpoints minus their
     stamp), so this process's subscriber is out of it; ``latency_ms`` is the arrival of the
     setpoints here and ``odometry_latency_ms`` that of the odometry (one hop, the baseline).
-    With ``busy`` > 0 that many processes spin on the CPU meanwhile (stopped by PID after).
+    The allocator's figure is also split by the guidance's ``solved`` flag of the same stamp
+    (``/auv/guidance/status``): ``allocator_latency_solve_ms`` for the samples the MPC solved
+    on (its solve is on their path), ``allocator_latency_held_ms`` for those it answered with
+    the held command, and ``solve_share`` the fraction of the former. With ``busy`` > 0
+    that many processes spin on the CPU meanwhile (stopped by PID after).
     """
     from nav_msgs.msg import Odometry
     from sensor_msgs.msg import JointState
@@ -368,6 +372,7 @@ def bench_latency(cfg: BenchConfig, out: pathlib.Path, bench: BenchNode,
 
     arrivals: dict[str, list[tuple[int, int]]] = {SETPOINT: [], ODOMETRY: []}
     at_allocator: list[tuple[int, float]] = []          # (stamp [ns], latency [s])
+    solved: set[int] = set()                            # stamps the guidance solved on
 
     def recorder(name: str):
         def on_message(msg) -> None:
@@ -381,12 +386,19 @@ def bench_latency(cfg: BenchConfig, out: pathlib.Path, bench: BenchNode,
         if 'latency' in fields and math.isfinite(fields['latency'][0]):
             at_allocator.append((int(round(fields['stamp'][0] * 1e9)),
                                  float(fields['latency'][0])))
+
+    def on_guidance(msg) -> None:
+        fields = status_from_msg(msg)
+        if fields.get('solved', [0.0])[0] == 1.0:
+            solved.add(int(round(fields['stamp'][0] * 1e9)))    # as the allocator's stamp
     subs = [bench.node.create_subscription(JointState, SETPOINT, recorder(SETPOINT),
                                            qos_for(SETPOINT)),
             bench.node.create_subscription(Odometry, ODOMETRY, recorder(ODOMETRY),
                                            qos_for(ODOMETRY)),
             bench.node.create_subscription(Float64MultiArray, THRUSTER_STATUS, on_status,
-                                           qos_for(THRUSTER_STATUS))]
+                                           qos_for(THRUSTER_STATUS)),
+            bench.node.create_subscription(Float64MultiArray, GUIDANCE_STATUS, on_guidance,
+                                           qos_for(GUIDANCE_STATUS))]
     startup = 3.0 if cfg.quick else 5.0     # the plant runs from its start, the chain later
     load = _busy_processes(busy)
     run_dir = out / ('realtime' if busy == 0 else f'realtime_busy{busy}')
@@ -421,11 +433,18 @@ def bench_latency(cfg: BenchConfig, out: pathlib.Path, bench: BenchNode,
                                   for name in REALTIME_NODES if name in res.logs)}
     for key, pairs in (('latency_ms', setp), ('odometry_latency_ms', odom)):
         result[key] = _percentiles(np.diff(pairs[pairs[:, 0] >= first], axis=1)[:, 0] * 1e-6)
-    own = np.array([lat for stamp, lat in at_allocator if stamp >= first]) * 1e3
+    kept = [(stamp, lat) for stamp, lat in at_allocator if stamp >= first]
+    own = np.array([lat for _, lat in kept]) * 1e3
     if own.size < 10:
         raise RuntimeError(f'{THRUSTER_STATUS}: only {own.size} latency figures of the '
                            f'allocator arrived (real-time graph: {note}); logs in {run_dir}')
     result['allocator_latency_ms'] = _percentiles(own)
+    with_solve = np.array([stamp in solved for stamp, _ in kept])
+    result['solve_share'] = float(with_solve.mean())
+    for key, part in (('allocator_latency_solve_ms', own[with_solve]),
+                      ('allocator_latency_held_ms', own[~with_solve])):
+        if part.size:
+            result[key] = _percentiles(part)
     if busy:
         result['busy_processes'] = busy
     result['latency_ratio_to_odometry'] = (result['latency_ms']['p50']

@@ -236,7 +236,7 @@ def format_table(r: dict[str, Any]) -> str:
          f"at a subscriber here {pq(busy['latency_ms'])}",
          f"{busy['allocator_latency_ms']['p99'] / own['p99']:.1f}x p99",
          status[f'{BUSY_KEY}.allocator_latency_ms.p99']),
-        ('same, samples with a solve / held command p50',
+        ('idle run: samples with an MPC solve / held command p50',
          ' / '.join(f"{own_part['p50']:.2f}" for own_part in (
              r.get('allocator_latency_solve_ms', nan), r.get('allocator_latency_held_ms', nan)))
          + ' ms', f"solve share {r.get('solve_share', float('nan')):.1%}; held p99 "

@@ -116,7 +116,7 @@ def render(data: dict) -> str:
                      f"{t.get('limit', '')} |")
     lines += ['', '| figure | measured |', '|---|---|']
     for label, path, fmt in FIGURES:
-        lines.append(f'| {label} | {_cell(data["figures"][path], fmt)} |')
+        lines.append(f'| {label} | {_cell(data["figures"].get(path), fmt)} |')
     # insertion order kept: the targets are rendered in TARGETS' order, also when read back
     lines += ['', RAW_BEGIN, json.dumps(data, indent=0), RAW_END, END]
     return '\n'.join(lines)

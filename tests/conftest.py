@@ -47,8 +47,9 @@ def report():
 
 #: Reruns of a failed test that starts real node processes over DDS (marker ``graph``).
 #: Their timing rests on a shared 2-core machine's scheduling (real-time timeouts of 17 ms,
-#: discovery); a test that fails three times fails the run, and every rerun is reported in
-#: the summary (``R``). Library tests are never rerun.
+#: discovery); a test that fails three times fails the run, and every rerun is named in the
+#: short summary (``RERUN``, pytest.ini's ``-raR``; ``-ra`` alone counts reruns without
+#: naming them). Library tests are never rerun.
 GRAPH_RERUNS = 2
 
 

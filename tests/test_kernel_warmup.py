@@ -9,7 +9,6 @@ the warm-up it must (so the check can fail).
 """
 
 import json
-import os
 import subprocess
 import sys
 
@@ -60,7 +59,7 @@ print(json.dumps({k: n - built.get(k, 0) for k, n in after.items() if n != built
 def _kernels_loaded_by_the_run(controller: str, warm: bool) -> dict[str, int]:
     out = subprocess.run([sys.executable, '-c', _SCRIPT, controller,
                           'warm' if warm else 'cold'],
-                         capture_output=True, text=True, timeout=300, env=os.environ.copy())
+                         capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-3000:]
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -100,11 +99,10 @@ def test_warm_up_leaves_the_objects_as_they_were():
     v_cfg = with_defaults(VP, params['velocity_controller'])
     v_settings = velocity_settings(v_cfg, v_cfg['vehicle_file']
                                    or default_config_path('auv_dynamics', 'vehicle.yaml'))
-    loops = [(GuidanceLoop(g_settings), GuidanceLoop(g_settings)),
-             (VelocityLoop(v_settings), VelocityLoop(v_settings))]
-    for _, warm in loops:
-        warm.warm_up()
-    (g_cold, g_warm), (v_cold, v_warm) = loops
+    g_cold, g_warm = GuidanceLoop(g_settings), GuidanceLoop(g_settings)
+    v_cold, v_warm = VelocityLoop(v_settings), VelocityLoop(v_settings)
+    g_warm.warm_up()
+    v_warm.warm_up()
     eta, nu = np.array([0.3, -0.2, 0.1, 0.02, 0.1]), np.array([0.2, 0.0, 0.05, 0.0, 0.01])
     for ns in range(0, 2_100_000_000, 10_000_000):      # three solves (Ts = 1 s)
         a, b = g_cold.update(ns, eta, nu), g_warm.update(ns, eta, nu)

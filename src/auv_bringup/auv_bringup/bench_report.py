@@ -173,6 +173,7 @@ def format_table(r: dict[str, Any]) -> str:
         return f"{d['median']:.1f} / {d['p99']:.1f} us"
     lat, odo, own = r['latency_ms'], r['odometry_latency_ms'], r['allocator_latency_ms']
     nan = {'p50': float('nan'), 'p99': float('nan')}      # a split not measured
+    solve, held = (r.get(f'allocator_latency_{k}_ms', nan) for k in ('solve', 'held'))
     busy = r[BUSY_KEY]
 
     def pq(d: dict[str, float]) -> str:
@@ -237,10 +238,9 @@ def format_table(r: dict[str, Any]) -> str:
          f"{busy['allocator_latency_ms']['p99'] / own['p99']:.1f}x p99",
          status[f'{BUSY_KEY}.allocator_latency_ms.p99']),
         ('idle run: samples with an MPC solve / held command p50',
-         ' / '.join(f"{own_part['p50']:.2f}" for own_part in (
-             r.get('allocator_latency_solve_ms', nan), r.get('allocator_latency_held_ms', nan)))
-         + ' ms', f"solve share {r.get('solve_share', float('nan')):.1%}; held p99 "
-         f"{r.get('allocator_latency_held_ms', nan)['p99']:.2f} ms", '', ''),
+         f"{solve['p50']:.2f} / {held['p50']:.2f} ms",
+         f"solve share {r.get('solve_share', float('nan')):.1%}; held p99 {held['p99']:.2f} ms",
+         '', ''),
         ('odom->setpoint arrival p50 / p99', pq(lat),
          f'odometry {pq(odo)}', f"{r['latency_ratio_to_odometry']:.1f}x", ''),
         ('recorder zero-loss rate', f"{r['recorder_msgs_per_s']:.0f} msg/s",

@@ -157,12 +157,11 @@ def run_node(factory: Callable[[], object], args: list[str] | None = None) -> in
     return status
 
 
-def warm_up(node: Any, *objects: Any) -> float:
+def warm_up(node: Any, *objects: Any) -> None:
     """Call ``warm_up()`` of each library object a node steps (loading their compiled
     kernels from numba's cache, which a kernel's first call would do at the first sample)
     before the node subscribes; log how long it took. A warm-up that fails is logged as a
-    warning and the node goes on (the first sample then loads the kernels, late). Returns
-    the seconds spent."""
+    warning and the node goes on (the first sample then loads the kernels, late)."""
     t0 = time.perf_counter()
     for obj in objects:
         try:
@@ -170,9 +169,7 @@ def warm_up(node: Any, *objects: Any) -> float:
         except Exception as exc:  # noqa: BLE001 (an optimisation: never a reason to stop)
             node.get_logger().warning(f'kernel warm-up of {type(obj).__name__} failed '
                                       f'({exc}); its first step loads them')
-    spent = time.perf_counter() - t0
-    node.get_logger().info(f'compiled kernels loaded in {spent:.2f} s')
-    return spent
+    node.get_logger().info(f'compiled kernels loaded in {time.perf_counter() - t0:.2f} s')
 
 
 def make_executor(choice: str) -> tuple[Any, str]:

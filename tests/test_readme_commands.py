@@ -17,6 +17,8 @@ from graph_util import ros_context, ros_env, spin_until, stop
 import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
+STEP_NS = 10_000_000           # the plant's sample time, 10 ms
+SPAN_NS = 200 * STEP_NS         # plant time the observer must see pass: 2 s
 
 
 def bash_block(after: str) -> list[str]:
@@ -67,9 +69,10 @@ def test_the_by_hand_commands_run_a_graph(tmp_path):
             from rclpy.executors import SingleThreadedExecutor
             from rclpy.node import Node
 
-            # the observer subscribes before the nodes start: the plant starts stepping at
-            # its first odometry subscriber, so an observer that came later missed the
-            # first samples (192 of 201 seen once on a loaded machine)
+            # the observer subscribes before the nodes start, but the plant starts stepping at
+            # its first odometry subscriber, and that may be a node matched before the
+            # observer (on a loaded CI machine the observer's first sample was t = 2.95 s):
+            # so the test counts plant time from the first sample the observer sees
             node = Node('readme_observer', context=ctx)
             node.create_subscription(cv.JointState, '/auv/thrusters/setpoint',
                                      lambda m: setpoints.append(cv.thrust_from_msg(m)[0]),
@@ -85,7 +88,7 @@ def test_the_by_hand_commands_run_a_graph(tmp_path):
                                               start_new_session=True))
             ex = SingleThreadedExecutor(context=ctx)
             ex.add_node(node)
-            ok = spin_until(node, ex, lambda: stamps and max(stamps) >= 2_000_000_000
+            ok = spin_until(node, ex, lambda: stamps and max(stamps) - min(stamps) >= SPAN_NS
                             and setpoints, timeout=180.0)
             ex.shutdown()
             node.destroy_node()
@@ -95,14 +98,17 @@ def test_the_by_hand_commands_run_a_graph(tmp_path):
         for p in reversed(procs):
             stop(p)
     logs = '\n'.join(f.read_text()[-800:] for f in sorted(tmp_path.glob('node*.log')))
-    assert ok, f'the graph did not advance to t = 2 s (odometry up to ' \
-               f'{max(stamps, default=0) * 1e-9:.2f} s, {len(setpoints)} setpoints):\n{logs}'
+    first, last = (min(stamps), max(stamps)) if stamps else (0, 0)
+    assert ok, f'the graph did not advance by 2 s (odometry seen from {first * 1e-9:.2f} s ' \
+               f'to {last * 1e-9:.2f} s, {len(setpoints)} setpoints):\n{logs}'
     assert not crashed, crashed
-    # every setpoint answers an odometry sample (lockstep: the plant steps on them), and
-    # the plant has stepped through 2 s of 10 ms samples
+    # every setpoint answers an odometry sample (lockstep: the plant steps on them), and the
+    # plant has stepped through every 10 ms sample of those 2 s (reliable QoS, depth 1000:
+    # once matched, the observer misses none)
     seen = set(stamps)
-    assert {s for s in setpoints if s >= min(stamps)} <= seen
-    assert len(seen) >= 200
+    assert {s for s in setpoints if s >= first} <= seen
+    missing = set(range(first, last + 1, STEP_NS)) - seen
+    assert not missing, f'{len(missing)} samples missing, first: {sorted(missing)[:5]}'
 
 
 def test_the_other_tools_run_as_written(tmp_path):

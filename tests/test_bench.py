@@ -29,6 +29,7 @@ REQUIRED += ['apso_ratio_to_qp', 'apso_gap.median', 'apso_gap.max', 'pso_gap.med
              'graph_hops_per_step', 'graph_cpu_floor_ms', 'qp_preview_ms.median',
              'qp_cost_ms.median', 'qp_rows_ms.median', 'solve_share',
              'allocator_latency_held_ms.p99', 'latency_busy2.solve_share',
+             'chain_ms.p50', 'chain_ms.p99', 'latency_busy2.chain_ms.p99',
              'machine.cpu_model', 'git_commit', 'targets']
 GAPS = ('apso_gap', 'pso_gap', 'improved_gap')  # >= 0 up to the QP tolerance; 0 is allowed
 NOT_IN_QUICK = {'sweep speed-up, 2 Dask workers / 1'}   # targets a --quick run leaves out
@@ -179,6 +180,27 @@ def test_the_latency_limit_splits_the_samples_by_the_solve_on_their_path():
     del results['solve_share']                               # not split: the hops alone
     assert evaluate_targets(results)['odometry-to-setpoint latency p99 at the allocator'][
         'limit'].startswith('3 hops')
+
+
+def test_the_latency_limit_is_the_bare_chain_where_it_alone_misses_the_bound():
+    """The bare chain (the same hops, no computation) over the bound is the floor, and the
+    idle run's text cites the busy run's chain; under the bound it is no floor."""
+    base = {'hop_ms': {'median': 0.17, 'p99': 0.27},
+            'guidance_step_ms': {'apso': {'median': 0.66}}}
+    run = {'allocator_latency_ms': {'p99': 3.3}, 'solve_share': 0.01,
+           'allocator_latency_solve_ms': {'p50': 3.6}, 'allocator_latency_held_ms': {'p99': 3.0}}
+    results = {**base, **run, 'chain_ms': {'p50': 1.8, 'p99': 2.3},
+               BUSY_KEY: {**run, 'chain_ms': {'p50': 1.3, 'p99': 2.05}}}
+    got = evaluate_targets(results)
+    idle = got['odometry-to-setpoint latency p99 at the allocator']['limit']
+    assert idle.startswith('floor: the bare chain, 3 hops') and 'p50 1.80 / p99 2.30 ms' in idle
+    assert 'the same chain takes p50 1.30 ms' in idle and 'held command p99 3.00 ms' in idle
+    busy = got['same, two busy processes']['limit']
+    assert busy.startswith('floor: the bare chain') and 'p99 2.05 ms' in busy
+    assert 'kept awake by the busy processes)' in busy
+    results['chain_ms'] = {'p50': 1.2, 'p99': 1.6}                     # under 2 ms: no floor
+    idle = evaluate_targets(results)['odometry-to-setpoint latency p99 at the allocator']
+    assert 'p99 1.60 ms' in idle['limit'] and idle['limit'].endswith('no floor reached')
 
 
 def test_lockstep_span_reads_the_plant_log(tmp_path):

@@ -44,6 +44,11 @@ Measured (keys of ``OUT/bench.json``; times are wall clock, ``time.perf_counter`
   odometry's own arrival (one hop, ``odometry_latency_ms``). ``latency_busy2``: all of it
   again with two processes spinning ``while True: pass``. ``realtime_priority_granted``:
   every control-path node logged its ``SCHED_FIFO`` scheduling.
+* ``chain_ms``: the real-time chain's transport floor, its ``REALTIME_HOPS`` hops with no
+  computation (a source stamping an ``Odometry`` every navigation period, relay processes, a
+  sink; each woken from idle once a period, at the control path's ``SCHED_FIFO``:
+  ``bench_runs.bench_chain``); ``latency_busy2.chain_ms`` the same beside the busy processes.
+  Baseline the bare hop back to back (``hop_ms``).
 * ``recorder_msgs_per_s``: highest rate at which the recorder node wrote all N setpoints sent
   from this process (its bag's ``metadata.yaml``); baseline the in-process ``BagWriter``.
 
@@ -76,6 +81,7 @@ import numpy as np
 from auv_bringup.bench_micro import bench_guidance, bench_inner, BenchConfig
 from auv_bringup.bench_report import BUSY, BUSY_KEY, evaluate_targets, format_table
 from auv_bringup.bench_runs import (
+    bench_chain,
     bench_graph,
     bench_hop,
     bench_inprocess,
@@ -122,8 +128,11 @@ def run_benchmarks(cfg: BenchConfig, out: pathlib.Path, domain_id: int,
         results.update(graph_floor(results, cfg))
         log('[bench] real-time latency ...')
         results.update(bench_latency(cfg, out, bench, domain_id))
+        log('[bench] transport floor of the real-time chain (bare hops, woken each period) ...')
+        results.update(bench_chain(cfg, domain_id))
         log(f'[bench] real-time latency, {BUSY} busy processes ...')
         results[BUSY_KEY] = bench_latency(cfg, out, bench, domain_id, busy=BUSY)
+        results[BUSY_KEY].update(bench_chain(cfg, domain_id, busy=BUSY))
         log('[bench] recorder throughput ...')
         results.update(bench_recorder(cfg, out, bench, domain_id))
     finally:

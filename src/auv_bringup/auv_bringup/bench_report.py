@@ -100,27 +100,41 @@ def _limit(name: str, r: dict[str, Any]) -> str:
             return (f'{hops}; {cpu_text}: the callbacks run beside the hops, no floor '
                     'reached')
         if name.startswith(('odometry-to-setpoint', 'same, two busy')):
+            run = '' if name.startswith('odometry') else f'{BUSY_KEY}.'
+            bound = next(t[3] for t in TARGETS if t[0] == name)
             hops = (f"{REALTIME_HOPS} hops (odometry -> guidance -> velocity controller -> "
                     f"allocator) of a bare hop's {get('hop_ms.median'):.3f} / "
                     f"{get('hop_ms.p99'):.3f} ms (p50 / p99) and 3 callbacks")
-            run = '' if name.startswith('odometry') else f'{BUSY_KEY}.'
+            chain = _lookup(r, f'{run}chain_ms.p99')
+            if chain is not None:
+                hops = (f"the bare chain, {REALTIME_HOPS} hops with no computation, each "
+                        'process woken once a navigation period as in the graph: p50 '
+                        f"{get(f'{run}chain_ms.p50'):.2f} / p99 {chain:.2f} ms (a hop back to "
+                        f"back {get('hop_ms.median'):.3f} ms)")
             share = _lookup(r, f'{run}solve_share')
             held = _lookup(r, f'{run}allocator_latency_held_ms.p99')
             solve = _lookup(r, f'{run}allocator_latency_solve_ms.p50')
-            if share is None or held is None or solve is None:
-                return (f'{hops}; the tail is the scheduling of the node processes: no floor '
-                        'reached')
-            apso = get('guidance_step_ms.apso.median')
-            split = (f'the {share:.1%} of the samples the MPC solves on carry the solve (their '
-                     f'p50 {solve:.2f} ms; an APSO step alone {apso:.3f} ms), the samples '
-                     f'answered with the held command p99 {held:.2f} ms')
-            bound = next(t[3] for t in TARGETS if t[0] == name)
-            if held <= bound:
-                return (f'floor: {split}, within the target: the p99 of all is set by the '
-                        'samples whose answer waits for a solve (stamp mode: the command of '
-                        'the same stamp)')
-            return (f'{split}; {hops}; the tail is the scheduling of the node processes: no '
-                    'floor reached')
+            split = ''
+            if share is not None and held is not None and solve is not None:
+                apso = get('guidance_step_ms.apso.median')
+                split = (f'the {share:.1%} of the samples the MPC solves on carry the solve '
+                         f'(their p50 {solve:.2f} ms; an APSO step alone {apso:.3f} ms), the '
+                         f'samples answered with the held command p99 {held:.2f} ms')
+                if held <= bound:
+                    return (f'floor: {split}, within the target: the p99 of all is set by '
+                            'the samples whose answer waits for a solve (stamp mode: the '
+                            'command of the same stamp)')
+            if chain is not None and chain > bound:
+                awake = _lookup(r, f'{BUSY_KEY}.chain_ms.p50')
+                why = 'the hops alone, with the CPUs kept awake by the busy processes'
+                if not run and awake is not None and awake < get('chain_ms.p50'):
+                    why = (f'with the CPUs kept awake by {BUSY} busy processes the same chain '
+                           f'takes p50 {awake:.2f} ms: the rest is waking the processes '
+                           'from idle each period')
+                return (f'floor: {hops}, over the target before any callback runs ({why})'
+                        + (f'; {split}' if split else ''))
+            return ((f'{split}; ' if split else '') + f'{hops}; the tail is the scheduling '
+                    'of the node processes: no floor reached')
         if name.startswith(('in-process real-time factor', 'in-process 100 s run, no bag')):
             plant, law = get('plant_step_us.median'), get('velocity_step_us.median')
             solve = get('guidance_step_ms.apso.median')
@@ -241,6 +255,10 @@ def format_table(r: dict[str, Any]) -> str:
          f"{solve['p50']:.2f} / {held['p50']:.2f} ms",
          f"solve share {r.get('solve_share', float('nan')):.1%}; held p99 {held['p99']:.2f} ms",
          '', ''),
+        (f'bare chain: {REALTIME_HOPS} hops, woken every period, p50 / p99',
+         pq(r.get('chain_ms', nan)), f"{BUSY} busy {pq(busy.get('chain_ms', nan))}",
+         f"{r.get('chain_ms', nan)['p50'] / (REALTIME_HOPS * r['hop_ms']['median']):.1f}x "
+         'hops back to back', ''),
         ('odom->setpoint arrival p50 / p99', pq(lat),
          f'odometry {pq(odo)}', f"{r['latency_ratio_to_odometry']:.1f}x", ''),
         ('recorder zero-loss rate', f"{r['recorder_msgs_per_s']:.0f} msg/s",

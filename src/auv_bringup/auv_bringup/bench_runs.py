@@ -1,9 +1,10 @@
 """Whole-run benchmarks for ``make bench`` (:mod:`auv_bringup.bench`).
 
 The in-process runner without and with its bag, the lockstep node graph with the recorder
-(timed from the plant's log), the real-time graph's odometry-to-setpoint latency seen from
-a node of this process (:class:`BenchNode`), and the recorder node's zero-loss rate against
-the in-process ``BagWriter``.
+(timed from the plant's log), the transport floors (a bare hop back to back; the real-time
+chain's hops with no computation, woken once a period), the real-time graph's
+odometry-to-setpoint latency seen from a node of this process (:class:`BenchNode`), and the
+recorder node's zero-loss rate against the in-process ``BagWriter``.
 """
 
 from __future__ import annotations
@@ -29,8 +30,8 @@ from auv_bringup.scenario import load_controller, load_scenario, node_parameters
 from auv_msgs_py.contract import TOPICS
 
 __all__ = ['scenario_params', 'bench_inprocess', 'lockstep_span', 'bench_graph', 'BenchNode',
-           'bench_hop', 'graph_floor', 'lockstep_hops', 'LOCKSTEP_HOPS', 'bench_latency',
-           'bench_recorder', 'ChildCpu']
+           'bench_chain', 'bench_hop', 'graph_floor', 'lockstep_hops', 'LOCKSTEP_HOPS',
+           'bench_latency', 'bench_recorder', 'ChildCpu']
 
 #: Sequential hops of a lockstep step that waits for the guidance: odometry -> guidance ->
 #: velocity controller -> allocator -> plant (the disturbance answers beside the guidance,
@@ -276,6 +277,108 @@ for k in range(n_warm + n):
         rtt.append(got[0] - t0)
 print(json.dumps({'rtt': rtt, 'cpu_s': time.process_time() - cpu}))
 """
+
+
+#: One process of the bare real-time chain (:func:`bench_chain`): ``source`` publishes an
+#: ``Odometry`` stamped with the system clock every ``period`` s (a timer, as the real-time
+#: plant), ``relay`` republishes what it gets on the next topic (as a node of the chain
+#: answers its input), ``sink`` records ``now - stamp`` of each arrival and prints them once
+#: ``n`` have come. All spin the graph's executor with the odometry's QoS, at the scheduling
+#: the launcher gives the control path (``AUV_REALTIME_PRIORITY``).
+_CHAIN = """
+import json, os, sys, time
+import rclpy
+from nav_msgs.msg import Odometry
+from auv_msgs_py.node_main import make_executor
+from auv_msgs_py.qos import qos_for
+role, k, period, n = sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), int(sys.argv[4])
+granted = True
+try:
+    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(os.environ['PRIORITY'])))
+except (KeyError, ValueError, OSError) as exc:
+    granted = False
+    print(f'SCHED_FIFO not granted: {exc}', file=sys.stderr, flush=True)
+rclpy.init()
+node = rclpy.create_node(f'bench_chain_{role}_{k}')
+qos = qos_for('/auv/odometry')
+got = []
+if role == 'source':
+    pub, msg = node.create_publisher(Odometry, f'/bench/chain{k + 1}', qos), Odometry()
+    def tick():
+        ns = time.time_ns()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+        pub.publish(msg)
+    node.create_timer(period, tick)
+elif role == 'relay':
+    pub = node.create_publisher(Odometry, f'/bench/chain{k + 1}', qos)
+    node.create_subscription(Odometry, f'/bench/chain{k}', pub.publish, qos)
+else:
+    def arrive(m):
+        got.append(time.time_ns() - (m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec))
+    node.create_subscription(Odometry, f'/bench/chain{k}', arrive, qos)
+executor, _ = make_executor('events')
+executor.add_node(node)
+try:
+    while role != 'sink' or len(got) < n:
+        executor.spin_once(timeout_sec=0.05)
+except KeyboardInterrupt:
+    pass
+if role == 'sink':
+    print(json.dumps({'latency_ns': got, 'granted': granted}))
+"""
+
+
+def bench_chain(cfg: BenchConfig, domain_id: int, busy: int = 0) -> dict[str, Any]:
+    """The transport floor of the real-time chain: its hops with no computation.
+
+    A source publishes an ``Odometry`` stamped with the system clock every navigation period
+    (``dt`` of the scenario, as the real-time plant), ``REALTIME_HOPS - 1`` relay processes
+    pass it on and a sink takes it (:data:`_CHAIN`): the same number of hops as odometry ->
+    guidance -> velocity controller -> allocator, each a process woken from idle once a
+    period, at the control path's ``SCHED_FIFO`` priority. ``chain_ms`` = sink arrival -
+    stamp (p50 / p99 / max; the first 50 samples are the warm-up). ``chain_priority_granted``:
+    every process got ``SCHED_FIFO``. With ``busy`` > 0 that many processes spin meanwhile.
+    """
+    from auv_bringup.bench_report import REALTIME_HOPS
+    from auv_bringup.launcher import REALTIME_PRIORITY
+
+    n_warm, n = 50, (200 if cfg.quick else 1000)
+    period = load_scenario(SCENARIO).dt
+    env = {**os.environ, 'ROS_DOMAIN_ID': str(domain_id), 'PRIORITY': str(REALTIME_PRIORITY)}
+
+    def start(role: str, k: int) -> subprocess.Popen:
+        return subprocess.Popen([sys.executable, '-c', _CHAIN, role, str(k), str(period),
+                                 str(n_warm + n)], env=env, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True, start_new_session=True)
+    load = _busy_processes(busy)
+    procs, errors = [], []
+    try:
+        sink = start('sink', REALTIME_HOPS)
+        procs = [start('relay', k) for k in range(1, REALTIME_HOPS)] + [start('source', 0)]
+        try:
+            out, err = sink.communicate(timeout=60.0 + (n_warm + n) * period)
+        except subprocess.TimeoutExpired:
+            sink.kill()
+            out, err = sink.communicate()
+    finally:
+        for proc in procs:
+            proc.send_signal(signal.SIGINT)
+        for proc in procs:
+            try:
+                errors.append(proc.communicate(timeout=10.0)[1])
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                errors.append(proc.communicate()[1])
+        for proc in load:
+            proc.kill()
+            proc.wait()
+    if sink.returncode != 0 or not out.strip():
+        raise RuntimeError(f'bench chain: the sink failed ({sink.returncode}): {err[-500:]}')
+    res = json.loads(out.strip().splitlines()[-1])
+    granted = res['granted'] and not any('SCHED_FIFO not granted' in e for e in errors)
+    lat = np.asarray(res['latency_ns'][n_warm:], dtype=float) * 1e-6
+    return {'chain_ms': _percentiles(lat), 'chain_hops': REALTIME_HOPS,
+            'chain_period_s': period, 'chain_priority_granted': bool(granted)}
 
 
 def _round_trips(choice: str, n_warm: int, n: int, domain_id: int) -> dict[str, Any]:

@@ -147,6 +147,11 @@ def test_a_target_not_met_names_what_stops_it_from_the_same_run():
     qp = got['exact QP step, median']['limit']
     assert 'DAQP 0.030 ms + build 0.220 ms' in qp
     assert 'preview 0.020, cost 0.015, rows 0.005, the rest 0.180' in qp  # 0.22 - 0.04
+    assert qp.endswith('no floor reached')          # DAQP + the kept parts: 0.07 ms < 0.1
+    results['qp_preview_ms'] = {'median': 0.06}     # 0.11 ms before the rest: a floor
+    qp = evaluate_targets(results)['exact QP step, median']['limit']
+    assert qp.startswith('floor: DAQP and the parts kept in numpy take 0.110 ms')
+    results['qp_preview_ms'] = {'median': 0.02}
     floor = 1.5 + (11 * 10_001 + 2) / 50_000.0                          # 3.7 s
     assert f'= {floor:.2f} s' in got['in-process 100 s run, with bag']['limit']
     assert got['in-process 100 s run, no bag']['limit'] == ''      # met (1.5 s)

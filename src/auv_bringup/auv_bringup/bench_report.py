@@ -76,13 +76,19 @@ def _limit(name: str, r: dict[str, Any]) -> str:
                     'problem build')
         if name.startswith('exact QP'):
             build = [get(f'qp_{k}_ms.median') for k in ('preview', 'cost', 'rows')]
+            daqp = get('qp_daqp_ms.median')
             rest = get('qp_build_ms.median') - sum(build)
-            return (f"DAQP {get('qp_daqp_ms.median'):.3f} ms + build "
-                    f"{get('qp_build_ms.median'):.3f} ms: preview {build[0]:.3f}, cost "
-                    f'{build[1]:.3f}, rows {build[2]:.3f}, the rest {rest:.3f} (validation, '
-                    'clipping, objective, predicted path, result); the preview and the cost '
-                    "are the swarm solvers' too, kept in numpy for the rounding their "
-                    'reference results replay: no floor reached')
+            text = (f"DAQP {daqp:.3f} ms + build {get('qp_build_ms.median'):.3f} ms: preview "
+                    f'{build[0]:.3f}, cost {build[1]:.3f}, rows {build[2]:.3f}, the rest '
+                    f'{rest:.3f} (validation, clipping, objective, predicted path, result); '
+                    "the preview and the cost are the swarm solvers' too, kept in numpy for "
+                    'the rounding their reference results replay')
+            kept = daqp + sum(build)
+            bound = next(t[3] for t in TARGETS if t[0] == name)
+            if kept > bound:
+                return (f'floor: DAQP and the parts kept in numpy take {kept:.3f} ms, over '
+                        f'the target before the rest: {text}')
+            return f'{text}: no floor reached'
         if name.startswith('lockstep graph'):
             hops = (f"{get('graph_hops_per_step'):.2f} bare hops a step "
                     f"{get('graph_floor_ms'):.2f} ms of a {get('graph_step_ms'):.2f} ms step")

@@ -30,6 +30,7 @@ REQUIRED += ['apso_ratio_to_qp', 'apso_gap.median', 'apso_gap.max', 'pso_gap.med
              'qp_cost_ms.median', 'qp_rows_ms.median', 'solve_share',
              'allocator_latency_held_ms.p99', 'latency_busy2.solve_share',
              'chain_ms.p50', 'chain_ms.p99', 'latency_busy2.chain_ms.p99',
+             'realtime_cpu_ms_per_sample.velocity_controller',
              'machine.cpu_model', 'git_commit', 'targets']
 GAPS = ('apso_gap', 'pso_gap', 'improved_gap')  # >= 0 up to the QP tolerance; 0 is allowed
 NOT_IN_QUICK = {'sweep speed-up, 2 Dask workers / 1'}   # targets a --quick run leaves out
@@ -204,8 +205,13 @@ def test_the_latency_limit_is_the_bare_chain_where_it_alone_misses_the_bound():
     assert busy.startswith('floor: the bare chain') and 'p99 2.05 ms' in busy
     assert 'kept awake by the busy processes)' in busy
     results['chain_ms'] = {'p50': 1.2, 'p99': 1.6}                     # under 2 ms: no floor
+    results['machine'] = {'cores': 2}
+    results['realtime_cpu_ms_per_sample'] = {'plant': 0.25, 'guidance': 0.5,
+                                             'velocity_controller': 0.5, 'allocator': 0.25}
     idle = evaluate_targets(results)['odometry-to-setpoint latency p99 at the allocator']
     assert 'p99 1.60 ms' in idle['limit'] and idle['limit'].endswith('no floor reached')
+    assert ("the control path's CPU per sample 1.50 ms (plant 0.25, guidance 0.50, "
+            'velocity_controller 0.50, allocator 0.25) on 2 cores') in idle['limit']
 
 
 def test_lockstep_span_reads_the_plant_log(tmp_path):

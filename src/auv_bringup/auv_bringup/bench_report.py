@@ -130,6 +130,11 @@ def _limit(name: str, r: dict[str, Any]) -> str:
                     return (f'floor: {split}, within the target: the p99 of all is set by '
                             'the samples whose answer waits for a solve (stamp mode: the '
                             'command of the same stamp)')
+            woken = (r if not run else r.get(BUSY_KEY, {})).get('realtime_cpu_ms_per_sample')
+            if woken:
+                hops += (f"; the control path's CPU per sample {sum(woken.values()):.2f} ms ("
+                         + ', '.join(f'{n} {ms:.2f}' for n, ms in woken.items()) + ') on '
+                         f"{get('machine.cores'):.0f} cores")
             if chain is not None and chain > bound:
                 awake = _lookup(r, f'{BUSY_KEY}.chain_ms.p50')
                 why = 'the hops alone, with the CPUs kept awake by the busy processes'
@@ -139,8 +144,8 @@ def _limit(name: str, r: dict[str, Any]) -> str:
                            'from idle each period')
                 return (f'floor: {hops}, over the target before any callback runs ({why})'
                         + (f'; {split}' if split else ''))
-            return ((f'{split}; ' if split else '') + f'{hops}; the tail is the scheduling '
-                    'of the node processes: no floor reached')
+            return ((f'{split}; ' if split else '') + f'{hops}; the rest is the callbacks '
+                    'of the control path and their scheduling on the cores: no floor reached')
         if name.startswith(('in-process real-time factor', 'in-process 100 s run, no bag')):
             plant, law = get('plant_step_us.median'), get('velocity_step_us.median')
             solve = get('guidance_step_ms.apso.median')
@@ -265,6 +270,10 @@ def format_table(r: dict[str, Any]) -> str:
          pq(r.get('chain_ms', nan)), f"{BUSY} busy {pq(busy.get('chain_ms', nan))}",
          f"{r.get('chain_ms', nan)['p50'] / (REALTIME_HOPS * r['hop_ms']['median']):.1f}x "
          'hops back to back', ''),
+        ("real-time control path's CPU per sample",
+         f"{sum(r.get('realtime_cpu_ms_per_sample', {'-': nan['p50']}).values()):.2f} ms",
+         ', '.join(f'{n} {v:.2f}' for n, v in r.get('realtime_cpu_ms_per_sample', {}).items()),
+         '', ''),
         ('odom->setpoint arrival p50 / p99', pq(lat),
          f'odometry {pq(odo)}', f"{r['latency_ratio_to_odometry']:.1f}x", ''),
         ('recorder zero-loss rate', f"{r['recorder_msgs_per_s']:.0f} msg/s",

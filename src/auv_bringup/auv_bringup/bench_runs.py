@@ -462,8 +462,10 @@ def bench_latency(cfg: BenchConfig, out: pathlib.Path, bench: BenchNode,
     The allocator's figure is also split by the guidance's ``solved`` flag of the same stamp
     (``/auv/guidance/status``): ``allocator_latency_solve_ms`` for the samples the MPC solved
     on (its solve is on their path), ``allocator_latency_held_ms`` for those it answered with
-    the held command, and ``solve_share`` the fraction of the former. With ``busy`` > 0
-    that many processes spin on the CPU meanwhile (stopped by PID after).
+    the held command, and ``solve_share`` the fraction of the former.
+    ``realtime_cpu_ms_per_sample``: CPU time (``/proc``) of each control-path node per
+    navigation period over the same window. With ``busy`` > 0 that many processes spin on
+    the CPU meanwhile (stopped by PID after).
     """
     from nav_msgs.msg import Odometry
     from sensor_msgs.msg import JointState
@@ -506,9 +508,10 @@ def bench_latency(cfg: BenchConfig, out: pathlib.Path, bench: BenchNode,
     load = _busy_processes(busy)
     run_dir = out / ('realtime' if busy == 0 else f'realtime_busy{busy}')
     try:
-        res = launch_graph(scenario_params(cfg, cfg.latency_s + startup, 'realtime'),
-                           run_dir, mode='realtime', domain_id=domain_id,
-                           timeout=60.0 + cfg.latency_s)
+        with ChildCpu() as cpu:
+            res = launch_graph(scenario_params(cfg, cfg.latency_s + startup, 'realtime'),
+                               run_dir, mode='realtime', domain_id=domain_id,
+                               timeout=60.0 + cfg.latency_s)
     finally:
         for proc in load:
             proc.kill()
@@ -548,6 +551,12 @@ def bench_latency(cfg: BenchConfig, out: pathlib.Path, bench: BenchNode,
                       ('allocator_latency_held_ms', own[~with_solve])):
         if part.size:
             result[key] = _percentiles(part)
+    # the control path's CPU per sample over the same window (ROS time = the system clock)
+    sampled, used = cpu.between(first * 1e-9, odom[-1, 0] * 1e-9)
+    period = load_scenario(SCENARIO).dt
+    if sampled > 0.0 and all(name in used for name in REALTIME_NODES):
+        result['realtime_cpu_ms_per_sample'] = {name: 1e3 * used[name] * period / sampled
+                                                for name in REALTIME_NODES}
     if busy:
         result['busy_processes'] = busy
     result['latency_ratio_to_odometry'] = (result['latency_ms']['p50']

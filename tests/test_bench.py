@@ -30,7 +30,8 @@ REQUIRED += ['apso_ratio_to_qp', 'apso_gap.median', 'apso_gap.max', 'pso_gap.med
              'qp_cost_ms.median', 'qp_rows_ms.median', 'solve_share',
              'allocator_latency_held_ms.p99', 'latency_busy2.solve_share',
              'chain_ms.p50', 'chain_ms.p99', 'latency_busy2.chain_ms.p99',
-             'realtime_cpu_ms_per_sample.velocity_controller',
+             'realtime_cpu_ms_per_sample.velocity_controller', 'periodic_tick_cpu_ms',
+             'periodic_publish_cpu_ms',
              'machine.cpu_model', 'git_commit', 'targets']
 GAPS = ('apso_gap', 'pso_gap', 'improved_gap')  # >= 0 up to the QP tolerance; 0 is allowed
 NOT_IN_QUICK = {'sweep speed-up, 2 Dask workers / 1'}   # targets a --quick run leaves out
@@ -211,7 +212,11 @@ def test_the_latency_limit_is_the_bare_chain_where_it_alone_misses_the_bound():
     idle = evaluate_targets(results)['odometry-to-setpoint latency p99 at the allocator']
     assert 'p99 1.60 ms' in idle['limit'] and idle['limit'].endswith('no floor reached')
     assert ("the control path's CPU per sample 1.50 ms (plant 0.25, guidance 0.50, "
-            'velocity_controller 0.50, allocator 0.25) on 2 cores') in idle['limit']
+            'velocity_controller 0.50, allocator 0.25) on 2 cores;') in idle['limit']
+    results.update(periodic_tick_cpu_ms=0.14, periodic_publish_cpu_ms=0.3)
+    idle = evaluate_targets(results)['odometry-to-setpoint latency p99 at the allocator']
+    assert ('on 2 cores (a periodic rclpy node alone: 0.14 ms a tick, 0.30 ms with one '
+            'publish a tick);') in idle['limit']
 
 
 def test_lockstep_span_reads_the_plant_log(tmp_path):

@@ -49,6 +49,10 @@ Measured (keys of ``OUT/bench.json``; times are wall clock, ``time.perf_counter`
   sink; each woken from idle once a period, at the control path's ``SCHED_FIFO``:
   ``bench_runs.bench_chain``); ``latency_busy2.chain_ms`` the same beside the busy processes.
   Baseline the bare hop back to back (``hop_ms``).
+* ``realtime_cpu_ms_per_sample``: each control-path node's CPU per navigation period in the
+  idle latency run; baseline a periodic rclpy node alone at that period, with nothing to do
+  (``periodic_tick_cpu_ms``) and publishing one ``Odometry`` a tick
+  (``periodic_publish_cpu_ms``): ``bench_runs.bench_periodic``.
 * ``recorder_msgs_per_s``: highest rate at which the recorder node wrote all N setpoints sent
   from this process (its bag's ``metadata.yaml``); baseline the in-process ``BagWriter``.
 
@@ -86,6 +90,7 @@ from auv_bringup.bench_runs import (
     bench_hop,
     bench_inprocess,
     bench_latency,
+    bench_periodic,
     bench_recorder,
     BenchNode,
     graph_floor,
@@ -130,6 +135,7 @@ def run_benchmarks(cfg: BenchConfig, out: pathlib.Path, domain_id: int,
         results.update(bench_latency(cfg, out, bench, domain_id))
         log('[bench] transport floor of the real-time chain (bare hops, woken each period) ...')
         results.update(bench_chain(cfg, domain_id))
+        results.update(bench_periodic(cfg, domain_id))
         log(f'[bench] real-time latency, {BUSY} busy processes ...')
         results[BUSY_KEY] = bench_latency(cfg, out, bench, domain_id, busy=BUSY)
         results[BUSY_KEY].update(bench_chain(cfg, domain_id, busy=BUSY))

@@ -135,6 +135,11 @@ def _limit(name: str, r: dict[str, Any]) -> str:
                 hops += (f"; the control path's CPU per sample {sum(woken.values()):.2f} ms ("
                          + ', '.join(f'{n} {ms:.2f}' for n, ms in woken.items()) + ') on '
                          f"{get('machine.cores'):.0f} cores")
+                tick = _lookup(r, 'periodic_tick_cpu_ms')
+                publish = _lookup(r, 'periodic_publish_cpu_ms')
+                if tick is not None and publish is not None:
+                    hops += (f' (a periodic rclpy node alone: {tick:.2f} ms a tick, '
+                             f'{publish:.2f} ms with one publish a tick)')
             if chain is not None and chain > bound:
                 awake = _lookup(r, f'{BUSY_KEY}.chain_ms.p50')
                 why = 'the hops alone, with the CPUs kept awake by the busy processes'
@@ -273,6 +278,10 @@ def format_table(r: dict[str, Any]) -> str:
         ("real-time control path's CPU per sample",
          f"{sum(r.get('realtime_cpu_ms_per_sample', {'-': nan['p50']}).values()):.2f} ms",
          ', '.join(f'{n} {v:.2f}' for n, v in r.get('realtime_cpu_ms_per_sample', {}).items()),
+         '', ''),
+        ('periodic rclpy node alone, CPU per tick',
+         f"{r.get('periodic_tick_cpu_ms', nan['p50']):.3f} ms",
+         f"with one Odometry publish a tick {r.get('periodic_publish_cpu_ms', nan['p50']):.3f} ms",
          '', ''),
         ('odom->setpoint arrival p50 / p99', pq(lat),
          f'odometry {pq(odo)}', f"{r['latency_ratio_to_odometry']:.1f}x", ''),

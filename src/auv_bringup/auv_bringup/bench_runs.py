@@ -30,7 +30,8 @@ from auv_bringup.scenario import load_controller, load_scenario, node_parameters
 from auv_msgs_py.contract import TOPICS
 
 __all__ = ['scenario_params', 'bench_inprocess', 'lockstep_span', 'bench_graph', 'BenchNode',
-           'bench_chain', 'bench_hop', 'graph_floor', 'lockstep_hops', 'LOCKSTEP_HOPS',
+           'bench_chain', 'bench_hop', 'bench_periodic', 'graph_floor', 'lockstep_hops',
+           'LOCKSTEP_HOPS',
            'bench_latency', 'bench_recorder', 'ChildCpu']
 
 #: Sequential hops of a lockstep step that waits for the guidance: odometry -> guidance ->
@@ -379,6 +380,58 @@ def bench_chain(cfg: BenchConfig, domain_id: int, busy: int = 0) -> dict[str, An
     lat = np.asarray(res['latency_ns'][n_warm:], dtype=float) * 1e-6
     return {'chain_ms': _percentiles(lat), 'chain_hops': REALTIME_HOPS,
             'chain_period_s': period, 'chain_priority_granted': bool(granted)}
+
+
+#: A periodic rclpy node alone (:func:`bench_periodic`): a timer every ``period`` s on the
+#: graph's executor that publishes ``n`` ``Odometry`` messages built once (nobody
+#: subscribes); prints the process's CPU seconds per tick over ``seconds`` after 2 s of
+#: warm-up.
+_PERIODIC = """
+import sys, time
+import rclpy
+from nav_msgs.msg import Odometry
+from auv_msgs_py.node_main import make_executor
+period, n, seconds = float(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3])
+rclpy.init()
+node = rclpy.create_node('bench_periodic')
+pub, msg = node.create_publisher(Odometry, '/bench/periodic', 10), Odometry()
+def tick():
+    for _ in range(n):
+        pub.publish(msg)
+node.create_timer(period, tick)
+executor, _ = make_executor('events')
+executor.add_node(node)
+start = time.monotonic()
+while time.monotonic() < start + 2.0:
+    executor.spin_once(timeout_sec=0.05)
+cpu, wall = time.process_time(), time.monotonic()
+while time.monotonic() < wall + seconds:
+    executor.spin_once(timeout_sec=0.05)
+print((time.process_time() - cpu) / (time.monotonic() - wall) * period)
+"""
+
+
+def bench_periodic(cfg: BenchConfig, domain_id: int) -> dict[str, Any]:
+    """What a periodic rclpy node costs before any work of its own, at the graph's period.
+
+    A node alone whose timer ticks every navigation period (the real-time plant's) on the
+    graph's executor: ``periodic_tick_cpu_ms`` its CPU per tick (executor, timer, DDS
+    threads) with nothing to do, ``periodic_publish_cpu_ms`` the same node publishing one
+    ``Odometry`` a tick (built once, no subscriber): the baseline of
+    ``realtime_cpu_ms_per_sample``.
+    """
+    period, seconds = load_scenario(SCENARIO).dt, (2.0 if cfg.quick else 4.0)
+    env = {**os.environ, 'ROS_DOMAIN_ID': str(domain_id)}
+    cpu = {}
+    for n in (0, 1):
+        done = subprocess.run([sys.executable, '-c', _PERIODIC, str(period), str(n),
+                               str(seconds)], env=env, capture_output=True, text=True,
+                              timeout=60.0 + seconds)
+        if done.returncode != 0:
+            raise RuntimeError(f'bench periodic node ({n} publish): failed '
+                               f'({done.returncode}): {done.stderr[-500:]}')
+        cpu[n] = 1e3 * float(done.stdout.strip().splitlines()[-1])
+    return {'periodic_tick_cpu_ms': cpu[0], 'periodic_publish_cpu_ms': cpu[1]}
 
 
 def _round_trips(choice: str, n_warm: int, n: int, domain_id: int) -> dict[str, Any]:

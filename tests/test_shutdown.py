@@ -192,3 +192,44 @@ def test_sigkill_of_the_launcher_stops_every_node_with_zero_thrust(tmp_path, rep
     for name in ('plant', 'guidance', 'velocity_controller', 'allocator', 'disturbance',
                  'recorder'):
         assert 'Traceback' not in _text(run_dir / 'logs' / f'{name}.log'), name
+
+
+_TEARDOWN = """
+import sys, time
+from auv_msgs_py.node_main import teardown
+calls = []
+class Part:
+    def __init__(self, name, block):
+        self.name, self.block = name, block
+    def __call__(self):
+        calls.append(self.name)
+        if self.block:
+            time.sleep(60.0)
+executor, node = Part('executor', sys.argv[1] == 'executor'), Part('node', False)
+executor.shutdown, node.destroy_node = executor, node
+teardown(executor, node, Part('rclpy', False), status=3, limit=0.5)
+print(' '.join(calls), flush=True)
+time.sleep(1.0)                      # the watchdog was cancelled: nothing ends the process
+print('returned', flush=True)
+"""
+
+
+@pytest.mark.parametrize('blocked', ['none', 'executor'])
+def test_a_blocked_rclpy_teardown_exits_with_the_node_status(blocked):
+    """node_main.teardown: executor shutdown, node destruction, rclpy shutdown in that order;
+    when one of them blocks past the limit the process exits with the node's status and one
+    line on stderr (the launcher would otherwise SIGKILL it, failing the run)."""
+    env = ros_env()
+    env['PYTHONPATH'] = os.pathsep.join(filter(None, [str(ROOT / 'src' / 'auv_msgs_py'),
+                                                      env.get('PYTHONPATH')]))
+    t0 = time.monotonic()
+    done = subprocess.run([sys.executable, '-c', _TEARDOWN, blocked], cwd=ROOT, env=env,
+                          capture_output=True, text=True, timeout=30.0)
+    elapsed = time.monotonic() - t0
+    if blocked == 'none':
+        assert done.returncode == 0, done.stderr
+        assert done.stdout.split('\n')[:2] == ['executor node rclpy', 'returned']
+    else:
+        assert done.returncode == 3 and done.stdout == '', (done.returncode, done.stdout)
+        assert '[shutdown] rclpy teardown blocked for 0.5 s: exiting with status 3' in done.stderr
+        assert elapsed < 20.0                  # not the 60 s the executor would have blocked

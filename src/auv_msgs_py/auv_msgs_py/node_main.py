@@ -1,9 +1,11 @@
 """The Jazzy ``main()`` shape shared by every node of the stack.
 
 ``rclpy.init()``, spin in ``try``, catch ``KeyboardInterrupt`` and
-``ExternalShutdownException``, ``destroy_node()`` and ``rclpy.try_shutdown()`` in ``finally``
-(``demo_nodes_py/topics/talker.py``). A node whose start-up fails with a configuration error
-prints one line naming the problem and exits with status 2 instead of a traceback.
+``ExternalShutdownException``, ``destroy_node()`` and ``rclpy.try_shutdown()`` in
+``finally`` (``demo_nodes_py/topics/talker.py``), after ``executor.shutdown()`` and under a
+watchdog (:func:`teardown`: a teardown blocked for :data:`TEARDOWN_LIMIT` s exits the
+process). A node whose start-up fails with a configuration error prints one line naming the
+problem and exits with status 2 instead of a traceback.
 
 With ``AUV_REALTIME_PRIORITY=<1..99>`` in its environment a node runs under ``SCHED_FIFO`` at
 that priority, set before ``rclpy.init()`` so that the DDS threads inherit it (the launcher
@@ -53,7 +55,8 @@ import time
 from typing import Any
 
 __all__ = ['run_node', 'StartupError', 'RunFinished', 'ends_run', 'REALTIME_PRIORITY_ENV',
-           'PARENT_PID_ENV', 'EXECUTOR_ENV', 'make_executor', 'warm_up']
+           'PARENT_PID_ENV', 'EXECUTOR_ENV', 'make_executor', 'warm_up', 'teardown',
+           'TEARDOWN_LIMIT']
 
 #: Environment variable: ``SCHED_FIFO`` priority of the node's process (unset or 0: normal).
 REALTIME_PRIORITY_ENV = 'AUV_REALTIME_PRIORITY'
@@ -66,6 +69,10 @@ EXECUTOR_ENV = 'AUV_EXECUTOR'
 
 #: Longest wait of the spin loop [s]: the latency of a stop signal on an idle node.
 _SPIN_PERIOD = 0.05
+
+#: Seconds the rclpy teardown of a stopping node may take before it exits without it
+#: (:func:`teardown`); below the launcher's 15 s wait before SIGKILL.
+TEARDOWN_LIMIT = 5.0
 _PR_SET_PDEATHSIG = 1
 
 
@@ -119,7 +126,7 @@ def run_node(factory: Callable[[], object], args: list[str] | None = None) -> in
         print(f'[startup error] cannot start: bad command line or parameter file: {first}',
               file=sys.stderr, flush=True)
         return 2
-    node = None
+    node = executor = None
     status = 0
     try:
         executor, note = make_executor(os.environ.get(EXECUTOR_ENV, ''))
@@ -152,9 +159,38 @@ def run_node(factory: Callable[[], object], args: list[str] | None = None) -> in
             close = getattr(node, 'close', None)
             if callable(close):
                 close()
-            node.destroy_node()
-        rclpy.try_shutdown()
+        teardown(executor, node, rclpy.try_shutdown, status)
     return status
+
+
+def teardown(executor: Any, node: Any, shutdown: Callable[[], object], status: int,
+             limit: float = TEARDOWN_LIMIT) -> None:
+    """Shut the executor down, destroy the node, shut rclpy down (the order of rclpy's
+    examples), under a watchdog: if these have not returned after ``limit`` seconds the
+    process says so on stderr and exits with ``status`` at once. They release only rclpy's
+    and the DDS's handles: the node's outputs, its safe output and its bag are done by then.
+    Once (``make bench`` at 7513618, a lockstep graph) the velocity controller logged its
+    shutdown and did not exit until the launcher's SIGKILL 15 s later, which failed the run;
+    where it blocked was not seen, and the executor had not been shut down before the node
+    was destroyed (now it is)."""
+    import threading
+
+    def force_exit() -> None:
+        print(f'[shutdown] rclpy teardown blocked for {limit:g} s: exiting with status '
+              f'{status}', file=sys.stderr, flush=True)
+        os._exit(status)
+
+    watchdog = threading.Timer(limit, force_exit)
+    watchdog.daemon = True
+    watchdog.start()
+    try:
+        if executor is not None:
+            executor.shutdown()
+        if node is not None:
+            node.destroy_node()
+        shutdown()
+    finally:
+        watchdog.cancel()
 
 
 def warm_up(node: Any, *objects: Any) -> None:

@@ -145,6 +145,11 @@ def test_a_target_not_met_names_what_stops_it_from_the_same_run():
     got = evaluate_targets(results)
     limit = got['APSO 100 x 50 step, median']['limit']
     assert 'compiled loop 0.375 ms' in limit and 'draw, 0.500 ms, is made between' in limit
+    assert limit.endswith('the rest 0.925 ms (the problem build, the result): no floor reached')
+    results['swarm_loop_ms'] = {'median': 1.1}          # the loop alone over 1 ms: a floor
+    assert evaluate_targets(results)['APSO 100 x 50 step, median']['limit'].startswith(
+        'floor: compiled loop 1.100 ms')
+    results['swarm_loop_ms'] = {'median': 0.375}
     assert got['PSO 100 x 50 step, median']['limit'] == ''             # met: nothing stops it
     qp = got['exact QP step, median']['limit']
     assert 'DAQP 0.030 ms + build 0.220 ms' in qp
@@ -155,7 +160,11 @@ def test_a_target_not_met_names_what_stops_it_from_the_same_run():
     assert qp.startswith('floor: DAQP and the parts kept in numpy take 0.110 ms')
     results['qp_preview_ms'] = {'median': 0.02}
     floor = 1.5 + (11 * 10_001 + 2) / 50_000.0                          # 3.7 s
-    assert f'= {floor:.2f} s' in got['in-process 100 s run, with bag']['limit']
+    bag = got['in-process 100 s run, with bag']['limit']
+    assert f'= {floor:.2f} s' in bag and bag.endswith('no floor reached')  # 3.7 s < 4 s
+    slower = evaluate_targets({**results, 'bag_writer_msgs_per_s': 40_000.0})
+    assert slower['in-process 100 s run, with bag']['limit'].startswith(     # 4.25 s: a floor
+        'floor: the run without a bag')
     assert got['in-process 100 s run, no bag']['limit'] == ''      # met (1.5 s)
     results.update(inprocess_wall_s_per_100s=2.5, plant_step_us={'median': 15.0},
                    velocity_step_us={'median': 40.0})
@@ -163,6 +172,7 @@ def test_a_target_not_met_names_what_stops_it_from_the_same_run():
     assert f'= {parts:.2f} s per 100 s' in evaluate_targets(results)[
         'in-process 100 s run, no bag']['limit']
     assert '1.65x' in got['sweep speed-up, 2 Dask workers / 1']['limit']   # 99 / 60
+    assert got['sweep speed-up, 2 Dask workers / 1']['limit'].startswith('floor:')  # < 1.8
     assert '+4 ms' in got['sweep speed-up, 2 Dask workers / 1']['limit']
     # a figure missing: no limit is made up, and a target not measured has none
     del results['swarm_loop_ms']

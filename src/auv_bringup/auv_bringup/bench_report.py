@@ -71,9 +71,13 @@ def _limit(name: str, r: dict[str, Any]) -> str:
     try:
         if name.startswith(('APSO', 'PSO')):
             draw, loop = get('swarm_draw_ms.median'), get('swarm_loop_ms.median')
-            return (f"floor: compiled loop {loop:.3f} ms (APSO's; the BLAS rounding kept; the "
-                    f'seeded draw, {draw:.3f} ms, is made between solves), the rest the '
-                    'problem build')
+            step = get(f"guidance_step_ms.{'apso' if name.startswith('APSO') else 'pso'}.median")
+            text = (f"compiled loop {loop:.3f} ms (APSO's; the BLAS rounding kept; the seeded "
+                    f'draw, {draw:.3f} ms, is made between solves)')
+            if loop > next(t[3] for t in TARGETS if t[0] == name):
+                return f'floor: {text}, the rest the problem build'
+            return (f'{text}, the rest {step - loop:.3f} ms (the problem build, the result): '
+                    'no floor reached')
         if name.startswith('exact QP'):
             build = [get(f'qp_{k}_ms.median') for k in ('preview', 'cost', 'rows')]
             daqp = get('qp_daqp_ms.median')
@@ -162,16 +166,22 @@ def _limit(name: str, r: dict[str, Any]) -> str:
         if name.startswith('in-process 100 s run, with bag'):
             rate = get('bag_writer_msgs_per_s')
             floor = get('inprocess_wall_s_per_100s') + RECORDED_PER_100S / rate
-            return (f'floor: the run without a bag + {RECORDED_PER_100S} messages at the '
+            text = (f'the run without a bag + {RECORDED_PER_100S} messages at the '
                     f"BagWriter's own {rate:.0f} msg/s (alone) = {floor:.2f} s")
+            if floor > next(t[3] for t in TARGETS if t[0] == name):
+                return f'floor: {text}'
+            return (f"{text}; the rest is the runner's recording beyond the writer (the "
+                    "messages' numbers, their encoding): no floor reached")
         if name.startswith('improved profile gap'):
             return ('no floor: the swarm budget (100 x 50); docs/DESIGN.md, issue 16, '
                     'measures other budgets')
         if name.startswith('sweep speed-up'):
             pool = get('sweep.pool_runs_per_min_2w') / get('sweep.runs_per_min_1w')
-            return (f'floor: a multiprocessing pool of 2, no Dask, {pool:.2f}x in the same '
-                    f"run (Dask +{1e3 * get('sweep.dask_overhead_s_per_run'):.0f} ms a run): "
-                    'the two cores, shared with the bench process')
+            text = (f'a multiprocessing pool of 2, no Dask, {pool:.2f}x in the same run (Dask '
+                    f"+{1e3 * get('sweep.dask_overhead_s_per_run'):.0f} ms a run)")
+            if pool < SPEEDUP_TARGET:
+                return f'floor: {text}: the two cores, shared with the bench process'
+            return f"{text}: Dask's overhead, no floor reached"
     except KeyError:
         return ''
     return ''

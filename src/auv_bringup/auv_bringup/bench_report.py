@@ -319,6 +319,9 @@ def format_table(r: dict[str, Any]) -> str:
         if not run.get('realtime_priority_granted', True):
             lines.append('note: SCHED_FIFO was not granted to every control-path node: the '
                          'latency is that of normal priority')
+        if not run.get('chain_priority_granted', True):
+            lines.append('note: SCHED_FIFO was not granted to every process of the bare '
+                         'chain: its latency is that of normal priority')
     lines.append(f"machine: {m['cores']} cores, {m['cpu_model']}, load average "
                  f"{m['load_average_start'][0]:.2f} -> {m['load_average_end'][0]:.2f}; "
                  f"commit {r['git_commit']}" + ('; QUICK run' if r['quick'] else ''))

@@ -31,8 +31,7 @@ from auv_msgs_py.contract import TOPICS
 
 __all__ = ['scenario_params', 'bench_inprocess', 'lockstep_span', 'bench_graph', 'BenchNode',
            'bench_chain', 'bench_hop', 'bench_periodic', 'graph_floor', 'lockstep_hops',
-           'LOCKSTEP_HOPS',
-           'bench_latency', 'bench_recorder', 'ChildCpu']
+           'LOCKSTEP_HOPS', 'bench_latency', 'bench_recorder', 'ChildCpu']
 
 #: Sequential hops of a lockstep step that waits for the guidance: odometry -> guidance ->
 #: velocity controller -> allocator -> plant (the disturbance answers beside the guidance,
@@ -289,6 +288,7 @@ print(json.dumps({'rtt': rtt, 'cpu_s': time.process_time() - cpu}))
 _CHAIN = """
 import json, os, sys, time
 import rclpy
+from rclpy.executors import ExternalShutdownException
 from nav_msgs.msg import Odometry
 from auv_msgs_py.node_main import make_executor
 from auv_msgs_py.qos import qos_for
@@ -322,7 +322,7 @@ executor.add_node(node)
 try:
     while role != 'sink' or len(got) < n:
         executor.spin_once(timeout_sec=0.05)
-except KeyboardInterrupt:
+except (KeyboardInterrupt, ExternalShutdownException):     # SIGINT: the relays, the source
     pass
 if role == 'sink':
     print(json.dumps({'latency_ns': got, 'granted': granted}))

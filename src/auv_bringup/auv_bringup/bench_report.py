@@ -59,10 +59,11 @@ STEPS_PER_100S = 10_000
 REALTIME_HOPS = 3
 
 
-def _limit(name: str, r: dict[str, Any]) -> str:
-    """What stops a target that is not met, from the figures of the same run: a measured
-    floor where the bench measures one, else what the time goes to ('' when the figures
-    are missing, as in a ``--quick`` run without the sweep)."""
+def _limit(name: str, r: dict[str, Any], bound: float) -> str:
+    """What stops a target that is not met (its bound ``bound``), from the figures of the
+    same run: a measured floor where the bench measures one and it is over the bound, else
+    what the time goes to ('' when the figures are missing, as in a ``--quick`` run without
+    the sweep)."""
     def get(path: str) -> float:
         value = _lookup(r, path)
         if value is None:
@@ -74,7 +75,7 @@ def _limit(name: str, r: dict[str, Any]) -> str:
             step = get(f"guidance_step_ms.{'apso' if name.startswith('APSO') else 'pso'}.median")
             text = (f"compiled loop {loop:.3f} ms (APSO's; the BLAS rounding kept; the seeded "
                     f'draw, {draw:.3f} ms, is made between solves)')
-            if loop > next(t[3] for t in TARGETS if t[0] == name):
+            if loop > bound:
                 return f'floor: {text}, the rest the problem build'
             return (f'{text}, the rest {step - loop:.3f} ms (the problem build, the result): '
                     'no floor reached')
@@ -88,7 +89,6 @@ def _limit(name: str, r: dict[str, Any]) -> str:
                     "the preview and the cost are the swarm solvers' too, kept in numpy for "
                     'the rounding their reference results replay')
             kept = daqp + sum(build)
-            bound = next(t[3] for t in TARGETS if t[0] == name)
             if kept > bound:
                 return (f'floor: DAQP and the parts kept in numpy take {kept:.3f} ms, over '
                         f'the target before the rest: {text}')
@@ -111,7 +111,6 @@ def _limit(name: str, r: dict[str, Any]) -> str:
                     'reached')
         if name.startswith(('odometry-to-setpoint', 'same, two busy')):
             run = '' if name.startswith('odometry') else f'{BUSY_KEY}.'
-            bound = next(t[3] for t in TARGETS if t[0] == name)
             hops = (f"{REALTIME_HOPS} hops (odometry -> guidance -> velocity controller -> "
                     f"allocator) of a bare hop's {get('hop_ms.median'):.3f} / "
                     f"{get('hop_ms.p99'):.3f} ms (p50 / p99) and 3 callbacks")
@@ -168,7 +167,7 @@ def _limit(name: str, r: dict[str, Any]) -> str:
             floor = get('inprocess_wall_s_per_100s') + RECORDED_PER_100S / rate
             text = (f'the run without a bag + {RECORDED_PER_100S} messages at the '
                     f"BagWriter's own {rate:.0f} msg/s (alone) = {floor:.2f} s")
-            if floor > next(t[3] for t in TARGETS if t[0] == name):
+            if floor > bound:
                 return f'floor: {text}'
             return (f"{text}; the rest is the runner's recording beyond the writer (the "
                     "messages' numbers, their encoding): no floor reached")
@@ -197,7 +196,8 @@ def evaluate_targets(results: dict[str, Any]) -> dict[str, dict[str, Any]]:
         verdict = 'not measured' if value is None else 'met' if met else 'not met'
         out[name] = {'key': path, 'value': value, 'target': f'{op} {bound:g} {unit}'.strip(),
                      'met': met, 'status': verdict,
-                     'limit': _limit(name, results) if value is not None and not met else ''}
+                     'limit': (_limit(name, results, bound)
+                               if value is not None and not met else '')}
     return out
 
 
@@ -215,6 +215,7 @@ def format_table(r: dict[str, Any]) -> str:
     nan = {'p50': float('nan'), 'p99': float('nan')}      # a split not measured
     solve, held = (r.get(f'allocator_latency_{k}_ms', nan) for k in ('solve', 'held'))
     busy = r[BUSY_KEY]
+    woken = r.get('realtime_cpu_ms_per_sample', {})
 
     def pq(d: dict[str, float]) -> str:
         return f"{d['p50']:.2f} / {d['p99']:.2f} ms"
@@ -286,9 +287,8 @@ def format_table(r: dict[str, Any]) -> str:
          f"{r.get('chain_ms', nan)['p50'] / (REALTIME_HOPS * r['hop_ms']['median']):.1f}x "
          'hops back to back', ''),
         ("real-time control path's CPU per sample",
-         f"{sum(r.get('realtime_cpu_ms_per_sample', {'-': nan['p50']}).values()):.2f} ms",
-         ', '.join(f'{n} {v:.2f}' for n, v in r.get('realtime_cpu_ms_per_sample', {}).items()),
-         '', ''),
+         f'{sum(woken.values()):.2f} ms' if woken else 'not measured',
+         ', '.join(f'{n} {v:.2f}' for n, v in woken.items()), '', ''),
         ('periodic rclpy node alone, CPU per tick',
          f"{r.get('periodic_tick_cpu_ms', nan['p50']):.3f} ms",
          f"with one Odometry publish a tick {r.get('periodic_publish_cpu_ms', nan['p50']):.3f} ms",

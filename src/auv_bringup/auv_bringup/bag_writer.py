@@ -42,8 +42,8 @@ from rosbags.interfaces import Nodetype
 from rosbags.typesys import get_typestore, Stores
 import yaml
 
-__all__ = ['BagWriter', 'TopicInfo', 'offered_qos', 'qos_yaml', 'cdr_bytes',
-           'RMW_DURATION_INFINITE_NS']
+__all__ = ['BagWriter', 'TopicInfo', 'offered_qos', 'offered_profiles', 'qos_yaml',
+           'cdr_bytes', 'RMW_DURATION_INFINITE_NS']
 
 _TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 
@@ -104,6 +104,11 @@ def offered_qos(profile: Any) -> dict:
         'liveliness_lease_duration': duration(profile.liveliness_lease_duration),
         'avoid_ros_namespace_conventions': bool(profile.avoid_ros_namespace_conventions),
     }
+
+
+def offered_profiles(qos: Iterable[Any]) -> list[dict]:
+    """:func:`offered_qos` of each profile in ``qos``; an entry it made passes as a copy."""
+    return [dict(q) if isinstance(q, dict) else offered_qos(q) for q in qos]
 
 
 def qos_yaml(profiles: list[dict]) -> str:
@@ -265,7 +270,7 @@ class BagWriter:
         """
         if name in self.topics:
             return self.topics[name]
-        profiles = [dict(q) if isinstance(q, dict) else offered_qos(q) for q in qos]
+        profiles = offered_profiles(qos)
         if msgtype not in self._schemas:
             text, _ = _TYPESTORE.generate_msgdef(msgtype, ros_version=2)
             self._schemas[msgtype] = self._writer.register_schema(
@@ -282,7 +287,7 @@ class BagWriter:
         """Append a message object (serialized with :func:`cdr_bytes`)."""
         self.write(topic, log_time_ns, cdr_bytes(msg, self.topics[topic].type))
 
-    def write(self, topic: str, log_time_ns: int, data: bytes) -> None:
+    def write(self, topic: str, log_time_ns: int, data: bytes | memoryview) -> None:
         """Append one serialized message (CDR bytes) received at ``log_time_ns``."""
         if self.closed:
             raise RuntimeError('write on a closed bag')

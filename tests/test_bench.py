@@ -10,6 +10,7 @@ from graph_util import DOMAIN_ID, ROOT, ros_env
 import pytest
 
 from auv_bringup.bench import main
+from auv_bringup.bench_micro import BenchConfig, ITER_FACTORS, SCENARIO
 from auv_bringup.bench_report import BUSY_KEY, evaluate_targets, TARGETS
 from auv_bringup.bench_runs import lockstep_span
 
@@ -20,6 +21,8 @@ REQUIRED += ['apso_ratio_to_qp', 'apso_gap.median', 'apso_gap.max', 'pso_gap.med
              'improved_gap_sequence.max', 'velocity_step_us.median', 'velocity_pd_step_us.median',
              'plant_step_us.median', 'plant_derivative_us.median', 'inprocess_wall_s',
              'inprocess_realtime_factor', 'inprocess_realtime_factor_recording',
+             'inprocess_recording_inline_wall_s_per_100s',
+             'inprocess_recording_discard_wall_s_per_100s', 'recording_process_ratio_to_inline',
              'graph_wall_s', 'graph_realtime_factor', 'graph_to_inprocess_ratio',
              'latency_ms.p50', 'latency_ms.p99', 'odometry_latency_ms.p50',
              'allocator_latency_ms.p50', 'allocator_latency_ms.p99',
@@ -31,9 +34,11 @@ REQUIRED += ['apso_ratio_to_qp', 'apso_gap.median', 'apso_gap.max', 'pso_gap.med
              'allocator_latency_held_ms.p99', 'latency_busy2.solve_share',
              'chain_ms.p50', 'chain_ms.p99', 'latency_busy2.chain_ms.p99',
              'realtime_cpu_ms_per_sample.velocity_controller', 'periodic_tick_cpu_ms',
-             'periodic_publish_cpu_ms',
+             'periodic_publish_cpu_ms', 'improved_gap_ladder', 'improved_solve_share',
              'machine.cpu_model', 'git_commit', 'targets']
 GAPS = ('apso_gap', 'pso_gap', 'improved_gap')  # >= 0 up to the QP tolerance; 0 is allowed
+GAP_TOL = 1e-6                                  # that tolerance (DAQP's optimum)
+IMPROVED_GAP = 'improved profile gap to QP, median (warm-started sequence)'
 NOT_IN_QUICK = {'sweep speed-up, 2 Dask workers / 1'}   # targets a --quick run leaves out
 
 
@@ -98,7 +103,7 @@ def test_bench_json_is_well_formed(quick_bench):
     for path, value in _numbers(data):
         assert math.isfinite(value), f'{path} = {value}'
         if path.startswith(GAPS):
-            assert value >= -1e-6, f'{path} = {value}'
+            assert value >= -GAP_TOL, f'{path} = {value}'
         elif path.endswith('solve_share'):                 # a fraction; 0 in a short window
             assert 0.0 <= value <= 1.0, f'{path} = {value}'
         elif not path.startswith(('machine.load_average', 'domain_id')):
@@ -113,6 +118,80 @@ def test_bench_json_is_well_formed(quick_bench):
         else:
             assert target['value'] == pytest.approx(_get(data, target['key']))
     assert data['latency_ms']['n'] >= 10 and data['recorder_ladder']
+
+
+@pytest.mark.graph
+def test_the_gap_ladder_multiplies_the_improved_swarm_budget(quick_bench):
+    """The quick run's ladder: one rung per factor, the configured swarm with ``k`` times its
+    iterations, on the warm-started sequence; and the gap to the exact QP (its global
+    optimum) is >= 0 up to the QP tolerance on every rung, the physical bound a longer swarm
+    cannot cross (no monotonicity asserted: a swarm's gap is a random variable)."""
+    from auv_bringup.scenario import load_scenario
+    from auv_guidance_mpc.mpc import profile_config
+
+    out, done = quick_bench
+    assert done.returncode == 0, done.stderr[-3000:]
+    data = json.loads((out / 'bench.json').read_text())
+    mpc_cfg, pso_cfg = profile_config('improved')
+    ladder = data['improved_gap_ladder']
+    assert [rung['iter_factor'] for rung in ladder] == list(ITER_FACTORS)
+    samples = min(BenchConfig.quick_run().guidance_instances, 60)
+    for rung in ladder:
+        assert set(rung) == {'iter_factor', 'n_iter', 'n_particles', 'median', 'max',
+                             'step_ms', 'n'}
+        assert rung['n_iter'] == rung['iter_factor'] * pso_cfg.n_iter
+        assert rung['n_particles'] == pso_cfg.n_particles
+        assert 1 <= rung['n'] <= samples                   # NaN gaps (DAQP failed) left out
+        assert math.isfinite(rung['median']) and math.isfinite(rung['max'])
+        assert -GAP_TOL <= rung['median'] <= rung['max']
+        assert rung['step_ms'] > 0
+    assert data['improved_solve_share'] == pytest.approx(load_scenario(SCENARIO).dt / mpc_cfg.Ts)
+
+
+def _ladder(medians, steps):
+    """A gap ladder of the paper's swarm size (100 particles x 50 iterations at 1x)."""
+    return [{'iter_factor': k, 'n_iter': 50 * k, 'n_particles': 100, 'median': median,
+             'max': 10 * median, 'step_ms': step, 'n': 60}
+            for k, median, step in zip(ITER_FACTORS, medians, steps, strict=True)]
+
+
+def test_the_gap_limit_is_the_budget_that_reaches_the_bound_and_its_solve_time():
+    """The first rung whose median gap meets the bound decides: a floor only when its solve
+    takes longer than the latency target's bound on a share of the samples the p99 cannot
+    leave out; no rung reaching it is a floor when the top rung is over that bound too."""
+    steps = [0.8, 1.3, 1.8, 3.9, 7.6]                   # [ms] against the 2 ms latency p99
+    results = {'improved_gap_sequence': {'median': 3.5e-3}, 'improved_solve_share': 0.02,
+               'improved_gap_ladder': _ladder([3.5e-3, 8e-5, 2e-5, 1e-6, 1e-6], steps)}
+    limit = evaluate_targets(results)[IMPROVED_GAP]['limit']        # 2x within 2 ms
+    assert limit.startswith('2x the iterations (100 x 100) reach a median of 8.0e-05 at 1.30 '
+                            'ms a solve, within the 2 ms latency bound of a solve sample '
+                            '(2.0% of the samples solve, dt / Ts)')
+    assert 'medians 1x 3.5e-03, 2x 8.0e-05, 4x 2.0e-05, 8x 1.0e-06, 16x 1.0e-06' in limit
+    assert limit.endswith(': no floor reached')
+    results['improved_gap_ladder'] = _ladder([3.5e-3, 1.8e-3, 1.4e-3, 3.4e-6, 7.9e-5], steps)
+    limit = evaluate_targets(results)[IMPROVED_GAP]['limit']        # 8x, over 2 ms: a floor
+    assert limit.startswith('floor: 8x the iterations (400 x 100) reach a median of 3.4e-06 '
+                            'at 3.90 ms a solve, over the 2 ms latency bound')
+    assert '16x 7.9e-05' in limit and 'no floor' not in limit
+    results['improved_solve_share'] = 0.005             # Ts = 2 s: under the p99's 1% tail
+    limit = evaluate_targets(results)[IMPROVED_GAP]['limit']
+    assert not limit.startswith('floor') and 'fewer than the 1% the p99 leaves' in limit
+    assert limit.endswith('no floor reached')
+    results['improved_solve_share'] = 0.01              # Ts = 1 s: the tail itself binds
+    results['improved_gap_ladder'] = _ladder([3.5e-3, 1.8e-3, 1.4e-3, 9e-4, 5e-4], steps)
+    limit = evaluate_targets(results)[IMPROVED_GAP]['limit']        # never reached
+    assert limit.startswith('floor: not reached at 16x the iterations (800 x 100) (median '
+                            '5.0e-04, 7.60 ms a solve, over the 2 ms latency bound of a '
+                            'solve sample (1.0% of the samples solve, dt / Ts)); medians 1x')
+    results['improved_gap_ladder'] = _ladder([3.5e-3, 1.8e-3, 1.4e-3, 9e-4, 5e-4],
+                                             [0.1, 0.2, 0.4, 0.8, 1.6])
+    limit = evaluate_targets(results)[IMPROVED_GAP]['limit']        # 16x still within 2 ms
+    assert limit.startswith('not reached at 16x') and 'within the 2 ms' in limit
+    assert limit.endswith('a larger budget is untried, no floor reached')
+    del results['improved_gap_ladder']                  # a bench.json from before the ladder
+    assert evaluate_targets(results)[IMPROVED_GAP]['limit'] == ''
+    assert evaluate_targets({'improved_gap_sequence': {'median': 1e-5}})[IMPROVED_GAP][
+        'limit'] == ''                                  # met: nothing stops it
 
 
 def test_targets_are_judged_against_their_bounds():
@@ -139,6 +218,7 @@ def test_a_target_not_met_names_what_stops_it_from_the_same_run():
                'qp_preview_ms': {'median': 0.02}, 'qp_cost_ms': {'median': 0.015},
                'qp_rows_ms': {'median': 0.005},
                'inprocess_wall_s_per_100s': 1.5, 'inprocess_recording_wall_s_per_100s': 6.0,
+               'inprocess_recording_discard_wall_s_per_100s': 3.1,
                'bag_writer_msgs_per_s': 50_000.0,
                'sweep': {'speedup_2w': 1.6, 'runs_per_min_1w': 60.0,
                          'pool_runs_per_min_2w': 99.0, 'dask_overhead_s_per_run': 0.004}}
@@ -159,12 +239,15 @@ def test_a_target_not_met_names_what_stops_it_from_the_same_run():
     qp = evaluate_targets(results)['exact QP step, median']['limit']
     assert qp.startswith('floor: DAQP and the parts kept in numpy take 0.110 ms')
     results['qp_preview_ms'] = {'median': 0.02}
-    floor = 1.5 + (11 * 10_001 + 2) / 50_000.0                          # 3.7 s
+    writer = (11 * 10_001 + 2) / 50_000.0                              # 2.2 s
     bag = got['in-process 100 s run, with bag']['limit']
-    assert f'= {floor:.2f} s' in bag and bag.endswith('no floor reached')  # 3.7 s < 4 s
-    slower = evaluate_targets({**results, 'bag_writer_msgs_per_s': 40_000.0})
-    assert slower['in-process 100 s run, with bag']['limit'].startswith(     # 4.25 s: a floor
-        'floor: the run without a bag')
+    assert 'discards 3.10 s' in bag and f'(alone) {writer:.2f} s' in bag   # side by side
+    assert bag.endswith('no floor reached')                        # the longer, 3.1 s < 4 s
+    slower = evaluate_targets({**results, 'bag_writer_msgs_per_s': 25_000.0})   # 4.4 s
+    assert slower['in-process 100 s run, with bag']['limit'].startswith(
+        'floor: the run recording into a writer that discards 3.10 s')
+    heavier = evaluate_targets({**results, 'inprocess_recording_discard_wall_s_per_100s': 4.2})
+    assert heavier['in-process 100 s run, with bag']['limit'].startswith('floor:')
     assert got['in-process 100 s run, no bag']['limit'] == ''      # met (1.5 s)
     results.update(inprocess_wall_s_per_100s=2.5, plant_step_us={'median': 15.0},
                    velocity_step_us={'median': 40.0})

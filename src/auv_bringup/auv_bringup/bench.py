@@ -12,11 +12,22 @@ Measured (keys of ``OUT/bench.json``; times are wall clock, ``time.perf_counter`
   ``improved_gap``: the ``improved`` profile on the same instances, each from a reset (so its
   warm start is off: the velocity clamp alone); ``improved_gap_sequence``: the same profile
   over consecutive samples ``Ts`` apart along the helix (a slowly varying error), warm-started
-  from its previous solution as in a run.
+  from its previous solution as in a run. ``improved_gap_ladder``: that gap against the swarm
+  budget, one rung per factor ``k`` of ``bench_micro.ITER_FACTORS`` (the profile with ``k``
+  times its ``n_iter``, over the first 60 samples of that sequence at most): ``iter_factor``,
+  ``n_iter``, ``n_particles``, the gap's ``median``, ``max`` and ``n``, and ``step_ms``, the
+  median step (the gap's QP inside); ``improved_solve_share``: ``dt / Ts``, the share of the
+  navigation samples a solve of that profile is on. The target's limit weighs the first rung
+  that meets it against the real-time latency bound of a sample with a solve.
 * ``velocity_step_us``: ``VelocityLoop.update`` with NTSMC + RBF; baseline the velocity PD.
 * ``plant_step_us``: ``Plant.step`` (RK4); baseline one model derivative evaluation.
 * ``inprocess_realtime_factor``: case1_wave / mpc_apso_ntsmc in process, no bag (``_recording``);
   ``inprocess_wall_s_per_100s`` (and ``_recording``): its wall time per 100 s of scenario.
+  The bag is written as the runner writes it, by a ``BagWriter`` in a child process
+  (``auv_bringup.bag_process``); baselines in the same run, per 100 s:
+  ``inprocess_recording_inline_wall_s_per_100s`` (the ``BagWriter`` in the run's process) and
+  ``inprocess_recording_discard_wall_s_per_100s`` (a writer that discards: the runner's own
+  share of the recording); ``recording_process_ratio_to_inline``.
 * ``swarm_draw_ms``: drawing one solve's uniforms (``(2 N_max + 2) D N`` numpy doubles);
   the swarm draws them between solves (``ParticleSwarm`` ``draw_ahead``), so a timed swarm
   step starts with them drawn, as in the guidance node; ``apso_ratio_to_draw``.

@@ -22,9 +22,13 @@ if TYPE_CHECKING:
     from auv_velocity_ntsmc.loop import VelocityLoop
 
 __all__ = ['BenchConfig', 'SCENARIO', 'CONTROLLER', 'stats', 'ratio', 'helix_instances',
-           'helix_sequence', 'bench_guidance', 'guidance_floors', 'bench_inner']
+           'helix_sequence', 'bench_guidance', 'guidance_floors', 'improved_gap_ladder',
+           'ITER_FACTORS', 'bench_inner']
 
 SCENARIO, CONTROLLER = 'case1_wave', 'mpc_apso_ntsmc'
+
+#: Multiples of the ``improved`` profile's swarm iterations in :func:`improved_gap_ladder`.
+ITER_FACTORS = (1, 2, 4, 8, 16)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -102,6 +106,11 @@ def bench_guidance(cfg: BenchConfig) -> dict[str, Any]:
     A swarm step is timed as the guidance node sees it: the solves are ``Ts`` apart and the
     swarm draws the next solve's uniforms in between (``ParticleSwarm`` ``draw_ahead``), so
     each timed step starts once that draw is done; the draw itself is ``swarm_draw_ms``.
+    Last, the ``improved`` profile's gap against its swarm budget
+    (:func:`improved_gap_ladder`; its first rung measures the configured profile again, over
+    the first ``min(guidance_instances, 60)`` samples of the sequence of
+    ``improved_gap_sequence``), and ``improved_solve_share``, the fraction ``dt / Ts`` of the
+    navigation samples (the scenario's plant step ``dt``) that carry a solve of that profile.
     """
     from auv_guidance_mpc.mpc import MpcGuidance, profile_config
     from auv_guidance_mpc.trajectories import Case1Helix
@@ -158,7 +167,50 @@ def bench_guidance(cfg: BenchConfig) -> dict[str, Any]:
     out['improved_gap_sequence'] = gap_stats(
         [g.step(t, eta, nu, ref).gap
          for t, eta, nu in helix_sequence(cfg.guidance_instances, g.config.Ts)])
+    out['improved_gap_ladder'] = improved_gap_ladder(cfg, ref)
+    out['improved_solve_share'] = load_scenario(SCENARIO).dt / g.config.Ts
     return out
+
+
+def improved_gap_ladder(cfg: BenchConfig, ref: Any) -> list[dict[str, Any]]:
+    """The ``improved`` profile's gap to the exact QP against its swarm budget.
+
+    For each ``k`` of :data:`ITER_FACTORS`, the profile (``compute_gap``, the seed of the
+    other gap figures) with ``k`` times its swarm's ``n_iter`` (nothing else in the swarm
+    depends on it: the APSO inertia adapts to the fitness values, not to the iteration, and
+    the early stop is off), warm-started over the first ``min(guidance_instances, 60)``
+    samples of :func:`helix_sequence` (60 keep the ladder's 31 x the configured budget
+    within a few seconds). ``step_ms`` is the median wall time of a ``step`` once the
+    uniforms drawn ahead are ready, as ``guidance_step_ms`` times it, but with the gap's
+    exact QP solve inside (a solve of the profile run without ``compute_gap`` is shorter).
+
+    Returns
+    -------
+    list of dict
+        Per rung: ``iter_factor``, ``n_iter``, ``n_particles``, the gap's ``median``,
+        ``max`` and ``n`` (finite gaps), ``step_ms``.
+    """
+    from auv_guidance_mpc.mpc import MpcGuidance, profile_config
+
+    mpc_cfg, pso_cfg = profile_config('improved', compute_gap=True)
+    samples = helix_sequence(min(cfg.guidance_instances, 60), mpc_cfg.Ts)
+    clock, rungs = time.perf_counter, []
+    for k in ITER_FACTORS:
+        swarm = dataclasses.replace(pso_cfg, n_iter=k * pso_cfg.n_iter)
+        g = MpcGuidance(mpc_cfg, swarm, np.random.default_rng(1))
+        gaps, times = [], []
+        for t, eta, nu in samples:
+            g.wait_for_draw()       # drawn between solves, as in the timed loop
+            t0 = clock()
+            res = g.step(t, eta, nu, ref)
+            times.append(clock() - t0)
+            gaps.append(res.gap)
+        arr = np.asarray(gaps)[np.isfinite(gaps)]   # NaN only where DAQP failed
+        rungs.append({'iter_factor': k, 'n_iter': swarm.n_iter,
+                      'n_particles': swarm.n_particles, 'median': float(np.median(arr)),
+                      'max': float(arr.max()), 'step_ms': 1e3 * float(np.median(times)),
+                      'n': int(arr.size)})
+    return rungs
 
 
 def guidance_floors(apso: Any, qp_median: float, instances: list,

@@ -163,17 +163,47 @@ def _limit(name: str, r: dict[str, Any], bound: float) -> str:
                     f'ms = {parts:.2f} s per 100 s; the rest is the runner, the allocation, '
                     'the disturbance and the Python between them: no floor reached')
         if name.startswith('in-process 100 s run, with bag'):
+            # the runner's recording and the writer run side by side (the writer in its
+            # process): the longer of the two is what the run cannot go below
             rate = get('bag_writer_msgs_per_s')
-            floor = get('inprocess_wall_s_per_100s') + RECORDED_PER_100S / rate
-            text = (f'the run without a bag + {RECORDED_PER_100S} messages at the '
-                    f"BagWriter's own {rate:.0f} msg/s (alone) = {floor:.2f} s")
-            if floor > bound:
+            own = get('inprocess_recording_discard_wall_s_per_100s')
+            writer = RECORDED_PER_100S / rate
+            text = (f"the run recording into a writer that discards {own:.2f} s (the "
+                    f"messages' numbers and their CDR); beside it, in its process, the "
+                    f"BagWriter's {RECORDED_PER_100S} messages at its own {rate:.0f} msg/s "
+                    f'(alone) {writer:.2f} s')
+            if max(own, writer) > bound:
                 return f'floor: {text}'
-            return (f"{text}; the rest is the runner's recording beyond the writer (the "
-                    "messages' numbers, their encoding): no floor reached")
+            return (f'{text}; the rest is the two sharing the machine: no floor reached')
         if name.startswith('improved profile gap'):
-            return ('no floor: the swarm budget (100 x 50); docs/DESIGN.md, issue 16, '
-                    'measures other budgets')
+            # A solve runs inside the odometry -> setpoint chain of its sample: over the
+            # latency target's bound it puts that sample over, and the solve samples
+            # (dt / Ts of them) set the p99 when they are at least the 1% it leaves above.
+            latency = next(t[3] for t in TARGETS if t[1] == 'allocator_latency_ms.p99')
+            share, tail = get('improved_solve_share'), 0.01
+            rungs = r.get('improved_gap_ladder')
+            if not rungs:
+                raise KeyError('improved_gap_ladder')
+            medians = ', '.join(f"{g['iter_factor']}x {g['median']:.1e}" for g in rungs)
+            hit = next((g for g in rungs if g['median'] <= bound), None)
+            top = hit or rungs[-1]
+            slow = top['step_ms'] > latency
+            few = f', fewer than the {tail:.0%} the p99 leaves above it' if share < tail else ''
+            budget = (f"{top['iter_factor']}x the iterations ({top['n_iter']} x "
+                      f"{top['n_particles']})")
+            timing = (f"{top['step_ms']:.2f} ms a solve, {'over' if slow else 'within'} the "
+                      f'{latency:g} ms latency bound of a solve sample ({share:.1%} of the '
+                      f'samples solve, dt / Ts{few if slow else ""})')
+            if hit is None:
+                text = (f"not reached at {budget} (median {top['median']:.1e}, {timing}); "
+                        f'medians {medians}')
+            else:
+                text = (f"{budget} reach a median of {top['median']:.1e} at {timing}; "
+                        f'medians {medians}')
+            if slow and not few:
+                return f'floor: {text}'
+            return text + (': no floor reached' if hit or slow else
+                           ': a larger budget is untried, no floor reached')
         if name.startswith('sweep speed-up'):
             pool = get('sweep.pool_runs_per_min_2w') / get('sweep.runs_per_min_1w')
             text = (f'a multiprocessing pool of 2, no Dask, {pool:.2f}x in the same run (Dask '
@@ -255,6 +285,11 @@ def format_table(r: dict[str, Any]) -> str:
          f"{r['recording_cost_ratio']:.2f}x wall",
          status['inprocess_wall_s_per_100s'] + '; bag '
          + status['inprocess_recording_wall_s_per_100s']),
+        ('in-process with bag per 100 s: writer in its process',
+         f"{r['inprocess_recording_wall_s_per_100s']:.2f} s",
+         f"in the run's process {r['inprocess_recording_inline_wall_s_per_100s']:.2f} s; "
+         f"discarding {r['inprocess_recording_discard_wall_s_per_100s']:.2f} s",
+         f"{r['recording_process_ratio_to_inline']:.2f}x wall", ''),
         ('lockstep graph RTF', f"{r['graph_realtime_factor']:.1f}",
          f"in-process with bag {r['inprocess_realtime_factor_recording']:.1f}",
          f"{r['graph_to_inprocess_ratio']:.1f}x wall", status['graph_realtime_factor']),

@@ -49,21 +49,54 @@ def scenario_params(cfg: BenchConfig, duration: float, mode: str) -> dict[str, d
     return node_parameters(scenario, load_controller(CONTROLLER), mode)
 
 
+class _Discard:
+    """A bag writer that keeps nothing: what the runner's recording costs without a writer
+    (the messages' numbers and their CDR)."""
+
+    def __init__(self, path: pathlib.Path) -> None:
+        pass
+
+    def add_topic(self, *args: Any) -> None:
+        pass
+
+    def write_message(self, *args: Any) -> None:
+        pass
+
+    def write(self, topic: str, log_time_ns: int, data: bytes) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
 def bench_inprocess(cfg: BenchConfig, out: pathlib.Path) -> dict[str, Any]:
-    """In-process runner without and with the bag (the runner times its own loop)."""
+    """In-process runner without and with the bag (the runner times its own loop).
+
+    The bag as the runner writes it (``BagWriterProcess``: the writer in a child process);
+    baselines in the same run: the ``BagWriter`` in the runner's process
+    (``inprocess_recording_inline_wall_s``) and a writer that discards the bytes
+    (``inprocess_recording_discard_wall_s``: the runner's own share of the recording).
+    """
+    from auv_bringup.bag_writer import BagWriter
     from auv_bringup.inprocess import run_inprocess
 
     params = scenario_params(cfg, cfg.scenario_s, 'lockstep')
     plain = run_inprocess(params, None)
     recorded = run_inprocess(params, out / 'inprocess_bag')
+    inline = run_inprocess(params, out / 'inprocess_bag_inline', bag_writer=BagWriter)
+    discard = run_inprocess(params, out / 'inprocess_bag_discard', bag_writer=_Discard)
+    per_100s = 100.0 / cfg.scenario_s
     return {'scenario': f'{SCENARIO} / {CONTROLLER}', 'scenario_s': cfg.scenario_s,
             'inprocess_wall_s': plain.wall_s,
             'inprocess_realtime_factor': cfg.scenario_s / plain.wall_s,
             'inprocess_recording_wall_s': recorded.wall_s,
             'inprocess_realtime_factor_recording': cfg.scenario_s / recorded.wall_s,
-            'inprocess_wall_s_per_100s': plain.wall_s * 100.0 / cfg.scenario_s,
-            'inprocess_recording_wall_s_per_100s': recorded.wall_s * 100.0 / cfg.scenario_s,
-            'recording_cost_ratio': recorded.wall_s / plain.wall_s}
+            'inprocess_wall_s_per_100s': plain.wall_s * per_100s,
+            'inprocess_recording_wall_s_per_100s': recorded.wall_s * per_100s,
+            'recording_cost_ratio': recorded.wall_s / plain.wall_s,
+            'inprocess_recording_inline_wall_s_per_100s': inline.wall_s * per_100s,
+            'inprocess_recording_discard_wall_s_per_100s': discard.wall_s * per_100s,
+            'recording_process_ratio_to_inline': recorded.wall_s / inline.wall_s}
 
 
 # the plant's logger is named after its namespace: [auv.plant] in the graph, [plant] bare

@@ -20,7 +20,9 @@ logs them before the first tick), with the QoS the graph's publishers offer, in 
 CDR (the bags are byte-reproducible) encoded from the numbers by
 :mod:`auv_bringup.bag_encoders`: the bytes :func:`auv_bringup.bag_writer.cdr_bytes` gives
 for the message the graph's builder makes, without building it (tested byte for byte), so
-the offline analysis is the same for both modes. With ``trace=True`` the same messages
+the offline analysis is the same for both modes. The bag is written by a ``BagWriter`` in a
+child process (:mod:`auv_bringup.bag_process`: the same bytes, on the other core), so the
+run waits for the writer only at its end. With ``trace=True`` the same messages
 are kept in memory instead, as the bag reader would decode them
 (:class:`auv_bringup.run_trace.RunTrace`, equal to the bag read back, tested bit for bit):
 what a sweep point analyses when it keeps no bag.
@@ -40,7 +42,7 @@ from std_msgs.msg import Bool, String
 
 from auv_bringup.bag_encoders import ENCODERS
 from auv_bringup.bag_io import BagContents
-from auv_bringup.bag_writer import BagWriter
+from auv_bringup.bag_process import BagWriterProcess
 from auv_bringup.run_trace import RunTrace
 from auv_dynamics.disturbance import make_disturbance
 from auv_dynamics.disturbance_config import PARAMS as DIST_PARAMS
@@ -104,7 +106,9 @@ class InProcessRun:
 def run_inprocess(params: dict[str, dict[str, Any]], bag: str | pathlib.Path | None,
                   manifest: str | None = None,
                   progress: Callable[[float], None] | None = None,
-                  trace: bool = False) -> InProcessRun:
+                  trace: bool = False,
+                  bag_writer: Callable[[pathlib.Path], Any] = BagWriterProcess
+                  ) -> InProcessRun:
     """Run the cascade for ``params`` (per node, as :func:`scenario.node_parameters` gives).
 
     Parameters
@@ -121,6 +125,10 @@ def run_inprocess(params: dict[str, dict[str, Any]], bag: str | pathlib.Path | N
     trace : bool
         Keep what the bag would hold in memory (``InProcessRun.trace``), with or without a
         bag.
+    bag_writer : callable
+        Makes the bag's writer from its path (``add_topic``, ``write_message``, ``write``,
+        ``close`` as :class:`~auv_bringup.bag_writer.BagWriter`); the bench passes one that
+        discards the bytes, to time the runner's own share of the recording.
     """
     plant_cfg = with_defaults(PLANT_PARAMS, params['plant'])
     vehicle_file = plant_cfg['vehicle_file'] or default_config_path('auv_dynamics',
@@ -142,7 +150,7 @@ def run_inprocess(params: dict[str, dict[str, Any]], bag: str | pathlib.Path | N
 
     dt_ns = int(round(plant_cfg['dt'] * 1e9))
     steps = int(round(plant_cfg['duration'] / plant_cfg['dt']))
-    writer = None if bag is None else BagWriter(bag)
+    writer = None if bag is None else bag_writer(pathlib.Path(bag))
     memory = RunTrace() if trace else None
     if writer is not None:
         for name in RECORDED_TOPICS:

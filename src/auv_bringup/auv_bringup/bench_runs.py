@@ -69,34 +69,45 @@ class _Discard:
         pass
 
 
-def bench_inprocess(cfg: BenchConfig, out: pathlib.Path) -> dict[str, Any]:
+def bench_inprocess(cfg: BenchConfig, out: pathlib.Path, rounds: int | None = None
+                    ) -> dict[str, Any]:
     """In-process runner without and with the bag (the runner times its own loop).
 
     The bag as the runner writes it (``BagWriterProcess``: the writer in a child process);
     baselines in the same run: the ``BagWriter`` in the runner's process
     (``inprocess_recording_inline_wall_s``) and a writer that discards the bytes
-    (``inprocess_recording_discard_wall_s``: the runner's own share of the recording).
+    (``inprocess_recording_discard_wall_s``: the runner's own share of the recording). The
+    four runs alternate for ``rounds`` rounds (2, or 1 with ``--quick``) and each figure is
+    the fastest of its rounds: the machine's speed drifts within a minute, and the fastest
+    run is the one least slowed by what else ran on its cores.
     """
+    from auv_bringup.bag_process import BagWriterProcess
     from auv_bringup.bag_writer import BagWriter
     from auv_bringup.inprocess import run_inprocess
 
     params = scenario_params(cfg, cfg.scenario_s, 'lockstep')
-    plain = run_inprocess(params, None)
-    recorded = run_inprocess(params, out / 'inprocess_bag')
-    inline = run_inprocess(params, out / 'inprocess_bag_inline', bag_writer=BagWriter)
-    discard = run_inprocess(params, out / 'inprocess_bag_discard', bag_writer=_Discard)
+    writers = {'plain': None, 'recorded': BagWriterProcess, 'inline': BagWriter,
+               'discard': _Discard}
+    wall: dict[str, float] = {}
+    for k in range(rounds or (1 if cfg.quick else 2)):
+        for name, writer in writers.items():
+            bag = None if writer is None else out / f'inprocess_{name}_{k}'
+            run = run_inprocess(params, bag, **({} if writer is None else
+                                                {'bag_writer': writer}))
+            wall[name] = min(wall.get(name, math.inf), run.wall_s)
+    plain, recorded = wall['plain'], wall['recorded']
     per_100s = 100.0 / cfg.scenario_s
     return {'scenario': f'{SCENARIO} / {CONTROLLER}', 'scenario_s': cfg.scenario_s,
-            'inprocess_wall_s': plain.wall_s,
-            'inprocess_realtime_factor': cfg.scenario_s / plain.wall_s,
-            'inprocess_recording_wall_s': recorded.wall_s,
-            'inprocess_realtime_factor_recording': cfg.scenario_s / recorded.wall_s,
-            'inprocess_wall_s_per_100s': plain.wall_s * per_100s,
-            'inprocess_recording_wall_s_per_100s': recorded.wall_s * per_100s,
-            'recording_cost_ratio': recorded.wall_s / plain.wall_s,
-            'inprocess_recording_inline_wall_s_per_100s': inline.wall_s * per_100s,
-            'inprocess_recording_discard_wall_s_per_100s': discard.wall_s * per_100s,
-            'recording_process_ratio_to_inline': recorded.wall_s / inline.wall_s}
+            'inprocess_wall_s': plain,
+            'inprocess_realtime_factor': cfg.scenario_s / plain,
+            'inprocess_recording_wall_s': recorded,
+            'inprocess_realtime_factor_recording': cfg.scenario_s / recorded,
+            'inprocess_wall_s_per_100s': plain * per_100s,
+            'inprocess_recording_wall_s_per_100s': recorded * per_100s,
+            'recording_cost_ratio': recorded / plain,
+            'inprocess_recording_inline_wall_s_per_100s': wall['inline'] * per_100s,
+            'inprocess_recording_discard_wall_s_per_100s': wall['discard'] * per_100s,
+            'recording_process_ratio_to_inline': recorded / wall['inline']}
 
 
 # the plant's logger is named after its namespace: [auv.plant] in the graph, [plant] bare

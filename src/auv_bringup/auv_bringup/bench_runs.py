@@ -69,16 +69,15 @@ class _Discard:
         pass
 
 
-def bench_inprocess(cfg: BenchConfig, out: pathlib.Path, rounds: int | None = None
-                    ) -> dict[str, Any]:
+def bench_inprocess(cfg: BenchConfig, out: pathlib.Path) -> dict[str, Any]:
     """In-process runner without and with the bag (the runner times its own loop).
 
     The bag as the runner writes it (``BagWriterProcess``: the writer in a child process);
     baselines in the same run: the ``BagWriter`` in the runner's process
-    (``inprocess_recording_inline_wall_s``) and a writer that discards the bytes
-    (``inprocess_recording_discard_wall_s``: the runner's own share of the recording). The
-    four runs alternate for ``rounds`` rounds (2, or 1 with ``--quick``) and each figure is
-    the fastest of its rounds: the machine's speed drifts within a minute, and the fastest
+    (``inprocess_recording_inline_wall_s_per_100s``) and a writer that discards the bytes
+    (``inprocess_recording_discard_wall_s_per_100s``: the runner's own share of the
+    recording). The four runs alternate for two rounds (one with ``--quick``) and each figure
+    is the fastest of its rounds: the machine's speed drifts within a minute, and the fastest
     run is the one least slowed by what else ran on its cores.
     """
     from auv_bringup.bag_process import BagWriterProcess
@@ -89,7 +88,7 @@ def bench_inprocess(cfg: BenchConfig, out: pathlib.Path, rounds: int | None = No
     writers = {'plain': None, 'recorded': BagWriterProcess, 'inline': BagWriter,
                'discard': _Discard}
     wall: dict[str, float] = {}
-    for k in range(rounds or (1 if cfg.quick else 2)):
+    for k in range(1 if cfg.quick else 2):
         for name, writer in writers.items():
             bag = None if writer is None else out / f'inprocess_{name}_{k}'
             run = run_inprocess(params, bag, **({} if writer is None else

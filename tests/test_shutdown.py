@@ -68,7 +68,8 @@ def test_ctrl_c_on_run_gives_one_line_and_partial_metrics(mode, tmp_path, report
         assert proc.poll() is None, _text(log)
         if mode == 'realtime':
             time.sleep(5.0)                    # a few seconds of closed loop
-        nodes = _children(proc.pid)           # the graph's node processes (none in process)
+        nodes = _children(proc.pid)           # the graph's node processes; in process the
+        commands = [_command(p) for p in nodes]   # bag's writer (auv_bringup.bag_process)
         t0 = time.monotonic()
         proc.send_signal(signal.SIGINT)
         assert _wait_for(lambda: not any(_alive(p) for p in nodes), 30.0, step=0.02)
@@ -83,7 +84,10 @@ def test_ctrl_c_on_run_gives_one_line_and_partial_metrics(mode, tmp_path, report
     report(f'Ctrl-C on make run ({mode})', {
         'nodes': len(nodes), 'graph_stopped_s': graph_stop_s, 'exit_after_sigint_s': stop_s,
         'status': status})
-    assert len(nodes) == (0 if mode == 'inprocess' else 6)
+    if mode == 'inprocess':
+        assert len(nodes) == 1 and 'auv_bringup.bag_process' in commands[0], commands
+    else:
+        assert len(nodes) == 6, commands
     assert status == 130, text
     assert 'Traceback' not in text, text
     last = [line for line in text.splitlines() if line.strip()][-1]
@@ -115,6 +119,15 @@ def _children(pid: int) -> list[int]:
         if int(fields[1]) == pid:
             kids.append(int(entry.name))
     return kids
+
+
+def _command(pid: int) -> str:
+    """The command line of ``pid`` ('' once it has gone)."""
+    try:
+        return (pathlib.Path('/proc') / str(pid) / 'cmdline').read_bytes().replace(
+            b'\0', b' ').decode(errors='replace')
+    except OSError:
+        return ''
 
 
 def _alive(pid: int) -> bool:

@@ -33,6 +33,7 @@ REQUIRED += ['apso_ratio_to_qp', 'apso_gap.median', 'apso_gap.max', 'pso_gap.med
              'qp_cost_ms.median', 'qp_rows_ms.median', 'solve_share',
              'allocator_latency_held_ms.p99', 'latency_busy2.solve_share',
              'chain_ms.p50', 'chain_ms.p99', 'latency_busy2.chain_ms.p99',
+             'path_ms.p50', 'path_ms.p99', 'latency_busy2.path_ms.p99',
              'realtime_cpu_ms_per_sample.velocity_controller', 'periodic_tick_cpu_ms',
              'periodic_publish_cpu_ms', 'improved_gap_ladder', 'improved_solve_share',
              'machine.cpu_model', 'git_commit', 'targets']
@@ -310,6 +311,18 @@ def test_the_latency_limit_is_the_bare_chain_where_it_alone_misses_the_bound():
     idle = evaluate_targets(results)['odometry-to-setpoint latency p99 at the allocator']
     assert ('on 2 cores (a periodic rclpy node alone: 0.14 ms a tick, 0.30 ms with one '
             'publish a tick);') in idle['limit']
+    # the control path's messages alone: under the bound they are told, not a floor ...
+    results['path_ms'] = {'p50': 1.1, 'p99': 1.7}
+    idle = evaluate_targets(results)['odometry-to-setpoint latency p99 at the allocator']
+    assert ("the control path's messages alone (each node's publishes, built once, no work): "
+            'p50 1.10 / p99 1.70 ms') in idle['limit']
+    assert idle['limit'].endswith('no floor reached')
+    # ... over it (the bare chain under it) they are the floor
+    results['path_ms'] = {'p50': 1.5, 'p99': 2.2}
+    idle = evaluate_targets(results)['odometry-to-setpoint latency p99 at the allocator']
+    assert idle['limit'].startswith('floor: the bare chain, 3 hops')
+    assert 'p50 1.50 / p99 2.20 ms' in idle['limit']
+    assert 'over the target before any callback does its work' in idle['limit']
 
 
 def test_lockstep_span_reads_the_plant_log(tmp_path):

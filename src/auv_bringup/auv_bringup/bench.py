@@ -60,6 +60,10 @@ Measured (keys of ``OUT/bench.json``; times are wall clock, ``time.perf_counter`
   sink; each woken from idle once a period, at the control path's ``SCHED_FIFO``:
   ``bench_runs.bench_chain``); ``latency_busy2.chain_ms`` the same beside the busy processes.
   Baseline the bare hop back to back (``hop_ms``).
+* ``path_ms``: the control path's messages with no work: one process per node publishing per
+  sample what its node publishes, built once (``bench_runs.bench_path``), the latency at the
+  allocator's setpoints; ``latency_busy2.path_ms`` beside the busy processes. Baseline the
+  bare chain (``chain_ms``).
 * ``realtime_cpu_ms_per_sample``: each control-path node's CPU per navigation period in the
   idle latency run; baseline a periodic rclpy node alone at that period, with nothing to do
   (``periodic_tick_cpu_ms``) and publishing one ``Odometry`` a tick
@@ -101,6 +105,7 @@ from auv_bringup.bench_runs import (
     bench_hop,
     bench_inprocess,
     bench_latency,
+    bench_path,
     bench_periodic,
     bench_recorder,
     BenchNode,
@@ -146,10 +151,12 @@ def run_benchmarks(cfg: BenchConfig, out: pathlib.Path, domain_id: int,
         results.update(bench_latency(cfg, out, bench, domain_id))
         log('[bench] transport floor of the real-time chain (bare hops, woken each period) ...')
         results.update(bench_chain(cfg, domain_id))
+        results.update(bench_path(cfg, domain_id))
         results.update(bench_periodic(cfg, domain_id))
         log(f'[bench] real-time latency, {BUSY} busy processes ...')
         results[BUSY_KEY] = bench_latency(cfg, out, bench, domain_id, busy=BUSY)
         results[BUSY_KEY].update(bench_chain(cfg, domain_id, busy=BUSY))
+        results[BUSY_KEY].update(bench_path(cfg, domain_id, busy=BUSY))
         log('[bench] recorder throughput ...')
         results.update(bench_recorder(cfg, out, bench, domain_id))
     finally:

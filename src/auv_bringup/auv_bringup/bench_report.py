@@ -120,6 +120,11 @@ def _limit(name: str, r: dict[str, Any], bound: float) -> str:
                         'process woken once a navigation period as in the graph: p50 '
                         f"{get(f'{run}chain_ms.p50'):.2f} / p99 {chain:.2f} ms (a hop back to "
                         f"back {get('hop_ms.median'):.3f} ms)")
+            path = _lookup(r, f'{run}path_ms.p99')
+            if path is not None:
+                hops += ("; the control path's messages alone (each node's publishes, built "
+                         f"once, no work): p50 {get(f'{run}path_ms.p50'):.2f} / p99 "
+                         f'{path:.2f} ms')
             share = _lookup(r, f'{run}solve_share')
             held = _lookup(r, f'{run}allocator_latency_held_ms.p99')
             solve = _lookup(r, f'{run}allocator_latency_solve_ms.p50')
@@ -143,6 +148,9 @@ def _limit(name: str, r: dict[str, Any], bound: float) -> str:
                 if tick is not None and publish is not None:
                     hops += (f' (a periodic rclpy node alone: {tick:.2f} ms a tick, '
                              f'{publish:.2f} ms with one publish a tick)')
+            if path is not None and path > bound and not (chain is not None and chain > bound):
+                return (f'floor: {hops}, over the target before any callback does its work'
+                        + (f'; {split}' if split else ''))
             if chain is not None and chain > bound:
                 awake = _lookup(r, f'{BUSY_KEY}.chain_ms.p50')
                 why = 'the hops alone, with the CPUs kept awake by the busy processes'
@@ -153,7 +161,8 @@ def _limit(name: str, r: dict[str, Any], bound: float) -> str:
                 return (f'floor: {hops}, over the target before any callback runs ({why})'
                         + (f'; {split}' if split else ''))
             return ((f'{split}; ' if split else '') + f'{hops}; the rest is the callbacks '
-                    'of the control path and their scheduling on the cores: no floor reached')
+                    "of the control path (the nodes' conversions, checks and laws) and their "
+                    'scheduling on the cores: no floor reached')
         if name.startswith(('in-process real-time factor', 'in-process 100 s run, no bag')):
             plant, law = get('plant_step_us.median'), get('velocity_step_us.median')
             solve = get('guidance_step_ms.apso.median')
@@ -317,6 +326,10 @@ def format_table(r: dict[str, Any]) -> str:
          f"{solve['p50']:.2f} / {held['p50']:.2f} ms",
          f"solve share {r.get('solve_share', float('nan')):.1%}; held p99 {held['p99']:.2f} ms",
          '', ''),
+        ("control path's messages, no work, p50 / p99", pq(r.get('path_ms', nan)),
+         f"{BUSY} busy {pq(busy.get('path_ms', nan))}",
+         f"{r.get('path_ms', nan)['p99'] / r.get('chain_ms', nan)['p99']:.2f}x the bare "
+         "chain's p99", ''),
         (f'bare chain: {REALTIME_HOPS} hops, woken every period, p50 / p99',
          pq(r.get('chain_ms', nan)), f"{BUSY} busy {pq(busy.get('chain_ms', nan))}",
          f"{r.get('chain_ms', nan)['p50'] / (REALTIME_HOPS * r['hop_ms']['median']):.1f}x "
@@ -357,6 +370,9 @@ def format_table(r: dict[str, Any]) -> str:
         if not run.get('chain_priority_granted', True):
             lines.append('note: SCHED_FIFO was not granted to every process of the bare '
                          'chain: its latency is that of normal priority')
+        if not run.get('path_priority_granted', True):
+            lines.append("note: SCHED_FIFO was not granted to every process of the control "
+                         "path's messages: their latency is that of normal priority")
     lines.append(f"machine: {m['cores']} cores, {m['cpu_model']}, load average "
                  f"{m['load_average_start'][0]:.2f} -> {m['load_average_end'][0]:.2f}; "
                  f"commit {r['git_commit']}" + ('; QUICK run' if r['quick'] else ''))

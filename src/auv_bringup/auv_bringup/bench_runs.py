@@ -23,6 +23,7 @@ import time
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 import yaml
 
 from auv_bringup.bench_micro import BenchConfig, CONTROLLER, SCENARIO, stats
@@ -30,8 +31,8 @@ from auv_bringup.scenario import load_controller, load_scenario, node_parameters
 from auv_msgs_py.contract import TOPICS
 
 __all__ = ['scenario_params', 'bench_inprocess', 'lockstep_span', 'bench_graph', 'BenchNode',
-           'bench_chain', 'bench_hop', 'bench_periodic', 'graph_floor', 'lockstep_hops',
-           'LOCKSTEP_HOPS', 'bench_latency', 'bench_recorder', 'ChildCpu']
+           'bench_chain', 'bench_path', 'bench_hop', 'bench_periodic', 'graph_floor',
+           'lockstep_hops', 'LOCKSTEP_HOPS', 'bench_latency', 'bench_recorder', 'ChildCpu']
 
 #: Sequential hops of a lockstep step that waits for the guidance: odometry -> guidance ->
 #: velocity controller -> allocator -> plant (the disturbance answers beside the guidance,
@@ -372,18 +373,14 @@ if role == 'sink':
 """
 
 
-def bench_chain(cfg: BenchConfig, domain_id: int, busy: int = 0) -> dict[str, Any]:
-    """The transport floor of the real-time chain: its hops with no computation.
+def _run_chain(script: str, sink: tuple[str, int], others: list[tuple[str, int]],
+               cfg: BenchConfig, domain_id: int, busy: int) -> tuple[NDArray[np.float64], bool]:
+    """Start the processes of a chain ``script`` (``role k period n`` each; the source last,
+    so that the rest have subscribed), wait for the sink's JSON line, SIGINT the rest.
 
-    A source publishes an ``Odometry`` stamped with the system clock every navigation period
-    (``dt`` of the scenario, as the real-time plant), ``REALTIME_HOPS - 1`` relay processes
-    pass it on and a sink takes it (:data:`_CHAIN`): the same number of hops as odometry ->
-    guidance -> velocity controller -> allocator, each a process woken from idle once a
-    period, at the control path's ``SCHED_FIFO`` priority. ``chain_ms`` = sink arrival -
-    stamp (p50 / p99 / max; the first 50 samples are the warm-up). ``chain_priority_granted``:
-    every process got ``SCHED_FIFO``. With ``busy`` > 0 that many processes spin meanwhile.
+    Returns the sink's latencies [ms] after the 50 samples of warm-up, and whether every
+    process got ``SCHED_FIFO``.
     """
-    from auv_bringup.bench_report import REALTIME_HOPS
     from auv_bringup.launcher import REALTIME_PRIORITY
 
     n_warm, n = 50, (200 if cfg.quick else 1000)
@@ -391,19 +388,19 @@ def bench_chain(cfg: BenchConfig, domain_id: int, busy: int = 0) -> dict[str, An
     env = {**os.environ, 'ROS_DOMAIN_ID': str(domain_id), 'PRIORITY': str(REALTIME_PRIORITY)}
 
     def start(role: str, k: int) -> subprocess.Popen:
-        return subprocess.Popen([sys.executable, '-c', _CHAIN, role, str(k), str(period),
+        return subprocess.Popen([sys.executable, '-c', script, role, str(k), str(period),
                                  str(n_warm + n)], env=env, stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, text=True, start_new_session=True)
     load = _busy_processes(busy)
     procs, errors = [], []
     try:
-        sink = start('sink', REALTIME_HOPS)
-        procs = [start('relay', k) for k in range(1, REALTIME_HOPS)] + [start('source', 0)]
+        last = start(*sink)
+        procs = [start(role, k) for role, k in others]
         try:
-            out, err = sink.communicate(timeout=60.0 + (n_warm + n) * period)
+            out, err = last.communicate(timeout=60.0 + (n_warm + n) * period)
         except subprocess.TimeoutExpired:
-            sink.kill()
-            out, err = sink.communicate()
+            last.kill()
+            out, err = last.communicate()
     finally:
         for proc in procs:
             proc.send_signal(signal.SIGINT)
@@ -416,13 +413,144 @@ def bench_chain(cfg: BenchConfig, domain_id: int, busy: int = 0) -> dict[str, An
         for proc in load:
             proc.kill()
             proc.wait()
-    if sink.returncode != 0 or not out.strip():
-        raise RuntimeError(f'bench chain: the sink failed ({sink.returncode}): {err[-500:]}')
+    if last.returncode != 0 or not out.strip():
+        raise RuntimeError(f'bench chain: the {sink[0]} failed ({last.returncode}): '
+                           f'{err[-500:]}')
     res = json.loads(out.strip().splitlines()[-1])
     granted = res['granted'] and not any('SCHED_FIFO not granted' in e for e in errors)
-    lat = np.asarray(res['latency_ns'][n_warm:], dtype=float) * 1e-6
+    return np.asarray(res['latency_ns'][n_warm:], dtype=float) * 1e-6, bool(granted)
+
+
+def bench_chain(cfg: BenchConfig, domain_id: int, busy: int = 0) -> dict[str, Any]:
+    """The transport floor of the real-time chain: its hops with no computation.
+
+    A source publishes an ``Odometry`` stamped with the system clock every navigation period
+    (``dt`` of the scenario, as the real-time plant), ``REALTIME_HOPS - 1`` relay processes
+    pass it on and a sink takes it (:data:`_CHAIN`): the same number of hops as odometry ->
+    guidance -> velocity controller -> allocator, each a process woken from idle once a
+    period, at the control path's ``SCHED_FIFO`` priority. ``chain_ms`` = sink arrival -
+    stamp (p50 / p99 / max; the first 50 samples are the warm-up). ``chain_priority_granted``:
+    every process got ``SCHED_FIFO``. With ``busy`` > 0 that many processes spin meanwhile.
+    """
+    from auv_bringup.bench_report import REALTIME_HOPS
+
+    lat, granted = _run_chain(_CHAIN, ('sink', REALTIME_HOPS),
+                              [('relay', k) for k in range(1, REALTIME_HOPS)] + [('source', 0)],
+                              cfg, domain_id, busy)
     return {'chain_ms': _percentiles(lat), 'chain_hops': REALTIME_HOPS,
-            'chain_period_s': period, 'chain_priority_granted': bool(granted)}
+            'chain_period_s': load_scenario(SCENARIO).dt, 'chain_priority_granted': granted}
+
+
+#: The processes of the control path's messages (:func:`bench_path`), one per node, each
+#: sending per sample what its node sends, in its order, built once (status arrays of the
+#: nodes' sizes), and doing nothing else: ``plant`` (a timer: odometry stamped with the
+#: system clock, then its status), ``guidance`` (on odometry: command, then reference and
+#: status), ``velocity`` (on odometry and command of the same stamp: wrench, then status),
+#: ``allocator`` (on wrench: setpoints, then status; records ``now - stamp`` at the
+#: setpoints' publish, where the bench's allocator latency is taken). Topics, types and QoS
+#: are the contract's, under ``/bench_path``.
+_PATH = """
+import json, os, sys, time
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from geometry_msgs.msg import TwistStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from auv_msgs_py import conversions as cv
+from auv_msgs_py.contract import THRUSTER_NAMES
+from auv_msgs_py.node_main import make_executor
+from auv_msgs_py.qos import qos_for
+role, period, n = sys.argv[1], float(sys.argv[3]), int(sys.argv[4])
+granted = True
+try:
+    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(os.environ['PRIORITY'])))
+except (KeyError, ValueError, OSError) as exc:
+    granted = False
+    print(f'SCHED_FIFO not granted: {exc}', file=sys.stderr, flush=True)
+rclpy.init()
+node = rclpy.create_node(f'bench_path_{role}')
+def pub(kind, topic):
+    return node.create_publisher(kind, '/bench_path/' + topic, qos_for('/auv/' + topic))
+def sub(kind, topic, callback):
+    node.create_subscription(kind, '/bench_path/' + topic, callback, qos_for('/auv/' + topic))
+def status(scalars, vectors):
+    return cv.status_to_msg({**{f's{i}': 0.0 for i in range(scalars)},
+                             **{f'v{i}': [0.0] * 5 for i in range(vectors)}})
+def stamp_ns(m):
+    return m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+got = []
+if role == 'plant':
+    odom, state = pub(Odometry, 'odometry'), pub(Float64MultiArray, 'plant/status')
+    msg, st = Odometry(), status(8, 2)
+    def tick():
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(time.time_ns(), 1_000_000_000)
+        odom.publish(msg)
+        state.publish(st)
+    node.create_timer(period, tick)
+elif role == 'guidance':
+    cmd, ref = pub(TwistStamped, 'cmd_vel'), pub(Odometry, 'guidance/reference')
+    state, out, ref_msg, st = pub(Float64MultiArray, 'guidance/status'), TwistStamped(), \
+        Odometry(), status(14, 0)
+    def on_odometry(m):
+        out.header.stamp = ref_msg.header.stamp = m.header.stamp
+        cmd.publish(out)
+        ref.publish(ref_msg)
+        state.publish(st)
+    sub(Odometry, 'odometry', on_odometry)
+elif role == 'velocity':
+    wrench, state = pub(WrenchStamped, 'wrench_cmd'), pub(Float64MultiArray,
+                                                          'velocity_controller/status')
+    out, st, seen = WrenchStamped(), status(5, 7), {'odometry': None, 'command': None}
+    def answer(kind, m):
+        seen[kind] = stamp_ns(m)
+        if seen['odometry'] is not None and seen['odometry'] == seen['command']:
+            out.header.stamp = m.header.stamp
+            wrench.publish(out)
+            state.publish(st)
+            seen['odometry'] = None
+    sub(Odometry, 'odometry', lambda m: answer('odometry', m))
+    sub(TwistStamped, 'cmd_vel', lambda m: answer('command', m))
+else:
+    setpoint, state = pub(JointState, 'thrusters/setpoint'), pub(Float64MultiArray,
+                                                                 'thrusters/status')
+    out = JointState(name=list(THRUSTER_NAMES), effort=[0.0] * len(THRUSTER_NAMES))
+    st = status(6, 5)
+    def on_wrench(m):
+        out.header.stamp = m.header.stamp
+        setpoint.publish(out)
+        got.append(time.time_ns() - stamp_ns(m))
+        state.publish(st)
+    sub(WrenchStamped, 'wrench_cmd', on_wrench)
+executor, _ = make_executor('events')
+executor.add_node(node)
+try:
+    while role != 'allocator' or len(got) < n:
+        executor.spin_once(timeout_sec=0.05)
+except (KeyboardInterrupt, ExternalShutdownException):     # SIGINT: all but the allocator
+    pass
+if role == 'allocator':
+    print(json.dumps({'latency_ns': got, 'granted': granted}))
+"""
+
+
+def bench_path(cfg: BenchConfig, domain_id: int, busy: int = 0) -> dict[str, Any]:
+    """The control path's messages with no work: what the real-time latency cannot go below
+    while the nodes send what they send.
+
+    One process per node of the path (:data:`_PATH`), each publishing per sample the
+    messages its node publishes (plant: odometry and status; guidance: command, reference,
+    status; velocity controller: wrench, status; allocator: setpoints, status), built once,
+    the velocity controller pairing odometry and command by stamp as in real time. No
+    conversion, check or law runs, and the disturbance, the recorder and the diagnostics are
+    left out, so the graph can only be slower. ``path_ms``: ``now - stamp`` at the
+    allocator's setpoints publish (p50 / p99 / max, after 50 samples of warm-up);
+    ``path_priority_granted`` as for :func:`bench_chain`.
+    """
+    lat, granted = _run_chain(_PATH, ('allocator', 0),
+                              [('velocity', 0), ('guidance', 0), ('plant', 0)], cfg,
+                              domain_id, busy)
+    return {'path_ms': _percentiles(lat), 'path_priority_granted': granted}
 
 
 #: A periodic rclpy node alone (:func:`bench_periodic`): a timer every ``period`` s on the

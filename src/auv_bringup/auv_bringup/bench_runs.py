@@ -323,17 +323,13 @@ print(json.dumps({'rtt': rtt, 'cpu_s': time.process_time() - cpu}))
 """
 
 
-#: One process of the bare real-time chain (:func:`bench_chain`): ``source`` publishes an
-#: ``Odometry`` stamped with the system clock every ``period`` s (a timer, as the real-time
-#: plant), ``relay`` republishes what it gets on the next topic (as a node of the chain
-#: answers its input), ``sink`` records ``now - stamp`` of each arrival and prints them once
-#: ``n`` have come. All spin the graph's executor with the odometry's QoS, at the scheduling
-#: the launcher gives the control path (``AUV_REALTIME_PRIORITY``).
-_CHAIN = """
+#: The start of every chain process (:func:`_run_chain`): ``role k period n`` from its
+#: arguments, the scheduling the launcher gives the control path (``SCHED_FIFO`` at
+#: ``AUV_REALTIME_PRIORITY``; ``granted`` says whether it was given), rclpy.
+_CHAIN_START = """
 import json, os, sys, time
 import rclpy
 from rclpy.executors import ExternalShutdownException
-from nav_msgs.msg import Odometry
 from auv_msgs_py.node_main import make_executor
 from auv_msgs_py.qos import qos_for
 role, k, period, n = sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), int(sys.argv[4])
@@ -344,6 +340,16 @@ except (KeyError, ValueError, OSError) as exc:
     granted = False
     print(f'SCHED_FIFO not granted: {exc}', file=sys.stderr, flush=True)
 rclpy.init()
+"""
+
+#: One process of the bare real-time chain (:func:`bench_chain`): ``source`` publishes an
+#: ``Odometry`` stamped with the system clock every ``period`` s (a timer, as the real-time
+#: plant), ``relay`` republishes what it gets on the next topic (as a node of the chain
+#: answers its input), ``sink`` records ``now - stamp`` of each arrival and prints them once
+#: ``n`` have come. All spin the graph's executor with the odometry's QoS, at the scheduling
+#: the launcher gives the control path (``AUV_REALTIME_PRIORITY``).
+_CHAIN = _CHAIN_START + """
+from nav_msgs.msg import Odometry
 node = rclpy.create_node(f'bench_chain_{role}_{k}')
 qos = qos_for('/auv/odometry')
 got = []
@@ -449,26 +455,13 @@ def bench_chain(cfg: BenchConfig, domain_id: int, busy: int = 0) -> dict[str, An
 #: ``allocator`` (on wrench: setpoints, then status; records ``now - stamp`` at the
 #: setpoints' publish, where the bench's allocator latency is taken). Topics, types and QoS
 #: are the contract's, under ``/bench_path``.
-_PATH = """
-import json, os, sys, time
-import rclpy
-from rclpy.executors import ExternalShutdownException
+_PATH = _CHAIN_START + """
 from geometry_msgs.msg import TwistStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from auv_msgs_py import conversions as cv
 from auv_msgs_py.contract import THRUSTER_NAMES
-from auv_msgs_py.node_main import make_executor
-from auv_msgs_py.qos import qos_for
-role, period, n = sys.argv[1], float(sys.argv[3]), int(sys.argv[4])
-granted = True
-try:
-    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(os.environ['PRIORITY'])))
-except (KeyError, ValueError, OSError) as exc:
-    granted = False
-    print(f'SCHED_FIFO not granted: {exc}', file=sys.stderr, flush=True)
-rclpy.init()
 node = rclpy.create_node(f'bench_path_{role}')
 def pub(kind, topic):
     return node.create_publisher(kind, '/bench_path/' + topic, qos_for('/auv/' + topic))

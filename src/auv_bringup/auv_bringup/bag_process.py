@@ -154,7 +154,7 @@ class BagWriterProcess:
             raise RuntimeError('write on a closed bag')
         number = self._numbers.get(topic)
         if number is None:
-            raise KeyError(f'{topic}: not a topic of bag {self.path} (add_topic first)')
+            raise self._unknown(topic)
         data = bytes(data)
         self._pending += (_MESSAGE.pack(number, log_time_ns, len(data)), data)
         self.message_count += 1
@@ -197,8 +197,11 @@ class BagWriterProcess:
 
     def _msgtype(self, topic: str) -> str:
         if topic not in self._types:
-            raise KeyError(f'{topic}: not a topic of bag {self.path} (add_topic first)')
+            raise self._unknown(topic)
         return self._types[topic]
+
+    def _unknown(self, topic: str) -> KeyError:
+        return KeyError(f'{topic}: not a topic of bag {self.path} (add_topic first)')
 
     def _send(self, kind: bytes, payload: bytes) -> None:
         if self._broken:                             # the child has ended

@@ -152,10 +152,6 @@ def bench_guidance(cfg: BenchConfig) -> dict[str, Any]:
         out['swarm_draw_ms']['median']
     out.update(guidance_floors(timed['apso'], out['guidance_step_ms']['qp']['median'],
                                instances, ref))
-    def gap_stats(gaps: list[float]) -> dict[str, float]:
-        arr = np.asarray(gaps)[np.isfinite(gaps)]   # NaN only where DAQP failed (none seen)
-        return {'median': float(np.median(arr)), 'max': float(arr.max()), 'n': int(arr.size)}
-
     for name, profile in (('apso', 'paper'), ('pso', 'pso'), ('improved', 'improved')):
         g = make(profile, True)
         gaps = []
@@ -170,6 +166,12 @@ def bench_guidance(cfg: BenchConfig) -> dict[str, Any]:
     out['improved_gap_ladder'] = improved_gap_ladder(cfg, ref)
     out['improved_solve_share'] = load_scenario(SCENARIO).dt / g.config.Ts
     return out
+
+
+def gap_stats(gaps: list[float]) -> dict[str, float]:
+    """Median, max and count of the finite gaps (NaN only where DAQP failed; none seen)."""
+    arr = np.asarray(gaps)[np.isfinite(gaps)]
+    return {'median': float(np.median(arr)), 'max': float(arr.max()), 'n': int(arr.size)}
 
 
 def improved_gap_ladder(cfg: BenchConfig, ref: Any) -> list[dict[str, Any]]:
@@ -205,11 +207,9 @@ def improved_gap_ladder(cfg: BenchConfig, ref: Any) -> list[dict[str, Any]]:
             res = g.step(t, eta, nu, ref)
             times.append(clock() - t0)
             gaps.append(res.gap)
-        arr = np.asarray(gaps)[np.isfinite(gaps)]   # NaN only where DAQP failed
         rungs.append({'iter_factor': k, 'n_iter': swarm.n_iter,
-                      'n_particles': swarm.n_particles, 'median': float(np.median(arr)),
-                      'max': float(arr.max()), 'step_ms': 1e3 * float(np.median(times)),
-                      'n': int(arr.size)})
+                      'n_particles': swarm.n_particles, **gap_stats(gaps),
+                      'step_ms': 1e3 * float(np.median(times))})
     return rungs
 
 

@@ -70,6 +70,13 @@ FIGURES = (
     ('sweep throughput, multiprocessing pool of 2 (baseline)', 'sweep.pool_runs_per_min_2w',
      '{:.1f} runs/min'),
     ('Dask overhead per run against the pool', 'sweep.dask_overhead_s_per_run', '{:.3f} s'),
+    ("sweep wall, 2 workers, the engine's cluster settings / Dask's own",
+     'sweep.cluster_config_ratio', '{:.2f}'),
+    ("CPU beside a run in its process, the engine's settings (2 workers)",
+     'sweep.side_cpu_ms_per_run.2w', '{:.0f} ms'),
+    ("same, Dask's own settings (baseline)", 'sweep.side_cpu_ms_per_run.defaults_2w',
+     '{:.0f} ms'),
+    ('same, multiprocessing pool of 2', 'sweep.side_cpu_ms_per_run.pool_2w', '{:.0f} ms'),
 )
 
 

@@ -122,6 +122,25 @@ samples: {count: 3, seed: 7}
     assert [p.key for p in again.points] != [p.key for p in spec.points]
 
 
+def _worker_timers(dask_worker) -> dict:
+    """The periodic callbacks of a Dask worker: name -> period [ms]."""
+    return {name: pc.callback_time for name, pc in dask_worker.periodic_callbacks.items()}
+
+
+def test_embedded_cluster_runs_without_the_dashboards_bookkeeping():
+    """The engine's LocalCluster has no worker profiler and slower event-loop checks
+    (``LOCAL_CLUSTER_CONFIG``); with Dask's own settings (``{}``) the profiler runs."""
+    from auv_bringup.sweep_engine import Engine
+
+    timers = {}
+    for label, config in (('engine', None), ('dask', {})):
+        with Engine(1, cluster_config=config) as engine:
+            (timers[label],) = engine.client.run(_worker_timers).values()
+    assert 'profile' not in timers['engine'] and timers['engine']['tick'] == 500
+    assert timers['engine']['monitor'] == 2000
+    assert 'profile' in timers['dask'] and timers['dask']['tick'] == 20
+
+
 def test_smoke_sweep_on_a_localcluster_equals_serial(tmp_path, report):
     """The shipped 2 x 2 smoke sweep with 2 workers, then serially: identical rows."""
     spec = load_sweep('smoke')

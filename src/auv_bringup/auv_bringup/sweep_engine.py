@@ -2,7 +2,8 @@
 
 * ``workers=0``: in this process, one run after the other (debugging, reference results);
 * ``workers=N`` (default: the number of cores): an embedded ``LocalCluster`` of N worker
-  processes with one thread each, on loopback, without a dashboard;
+  processes with one thread each, on loopback, without a dashboard, and without the
+  dashboard's bookkeeping in the workers (:data:`LOCAL_CLUSTER_CONFIG`);
 * ``scheduler='tcp://host:8786'``: an existing Dask cluster whose workers have this
   workspace installed (``source env.sh`` before ``dask worker``).
 
@@ -15,7 +16,7 @@ the libraries loaded after it, so numerical libraries run single-threaded everyw
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Mapping
 import os
 import sys
 import time
@@ -24,7 +25,17 @@ from typing import Any, TextIO, TYPE_CHECKING
 if TYPE_CHECKING:
     from dask.distributed import Client, LocalCluster
 
-__all__ = ['Engine', 'Progress', 'default_workers']
+__all__ = ['Engine', 'Progress', 'default_workers', 'LOCAL_CLUSTER_CONFIG']
+
+#: Dask settings of the embedded LocalCluster (its nannies hand them to the worker
+#: processes). With no dashboard served, nobody reads the workers' statistical profile, a
+#: thread that takes the GIL every 10 ms to walk the running task's stack; the event loops'
+#: 20 ms blocking check and 0.5 s system monitor wake each process, scheduler included,
+#: in the middle of the runs as well (docs/DESIGN.md, Sweeps; ``make bench`` times the
+#: engine against Dask's own settings). An existing cluster (``scheduler=``) keeps its own.
+LOCAL_CLUSTER_CONFIG = {'distributed.worker.profile.enabled': False,
+                        'distributed.admin.tick.interval': '500ms',
+                        'distributed.admin.system-monitor.interval': '2s'}
 
 
 def default_workers() -> int:
@@ -42,13 +53,19 @@ class Engine:
         one per core). Ignored with ``scheduler``.
     scheduler : str, optional
         Address of an existing Dask scheduler (``tcp://host:8786``).
+    cluster_config : mapping, optional
+        Dask settings of the embedded LocalCluster (default :data:`LOCAL_CLUSTER_CONFIG`;
+        ``{}``: Dask's own, the baseline of ``make bench``).
     """
 
-    def __init__(self, workers: int | None = None, scheduler: str | None = None) -> None:
+    def __init__(self, workers: int | None = None, scheduler: str | None = None,
+                 cluster_config: Mapping[str, Any] | None = None) -> None:
         self.workers = default_workers() if workers is None else int(workers)
         if self.workers < 0:
             raise ValueError(f'workers: expected >= 0, got {workers}')
         self.scheduler = scheduler or None
+        self.cluster_config = dict(LOCAL_CLUSTER_CONFIG if cluster_config is None
+                                   else cluster_config)
         self.client: Client | None = None
         self.cluster: LocalCluster | None = None
 
@@ -74,14 +91,16 @@ class Engine:
             for var in ('OMP_NUM_THREADS', 'MKL_NUM_THREADS', 'OPENBLAS_NUM_THREADS'):
                 os.environ.setdefault(var, '1')
             return self
+        import dask
         from dask.distributed import Client, LocalCluster
 
         if self.scheduler:
             self.client = Client(self.scheduler, timeout='30s')
         else:
-            self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
-                                        processes=True, host='127.0.0.1',
-                                        dashboard_address=None, silence_logs=40)
+            with dask.config.set(self.cluster_config):
+                self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
+                                            processes=True, host='127.0.0.1',
+                                            dashboard_address=None, silence_logs=40)
             self.client = Client(self.cluster)
         return self
 

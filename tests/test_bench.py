@@ -34,6 +34,8 @@ REQUIRED += ['apso_ratio_to_qp', 'apso_gap.median', 'apso_gap.max', 'pso_gap.med
              'allocator_latency_held_ms.p99', 'latency_busy2.solve_share',
              'chain_ms.p50', 'chain_ms.p99', 'latency_busy2.chain_ms.p99',
              'path_ms.p50', 'path_ms.p99', 'latency_busy2.path_ms.p99',
+             'path_work_ms.cold.min', 'path_work_ms.cold.median', 'path_work_ms.hot.median',
+             'path_work_ms.cold.stages.velocity_controller',
              'realtime_cpu_ms_per_sample.velocity_controller', 'periodic_tick_cpu_ms',
              'periodic_publish_cpu_ms', 'improved_gap_ladder', 'improved_solve_share',
              'machine.cpu_model', 'git_commit', 'targets']
@@ -323,6 +325,35 @@ def test_the_latency_limit_is_the_bare_chain_where_it_alone_misses_the_bound():
     assert idle['limit'].startswith('floor: the bare chain, 3 hops')
     assert 'p50 1.50 / p99 2.20 ms' in idle['limit']
     assert 'over the target before any callback does its work' in idle['limit']
+    # the path's own work without messages: the messages' p99 plus the least the work took
+    # over the bound is the floor; under it, it is told and no floor is reached
+    results['path_ms'] = {'p50': 1.1, 'p99': 1.7}
+    stages = {'plant': 0.2, 'guidance': 0.15, 'velocity_controller': 0.25, 'allocator': 0.1}
+    results['path_work_ms'] = {'cold': {'min': 0.5, 'median': 0.8, 'p99': 1.3,
+                                        'stages': stages},
+                               'hot': {'min': 0.25, 'median': 0.3, 'p99': 0.4,
+                                       'stages': stages}}
+    got = evaluate_targets(results)
+    idle = got['odometry-to-setpoint latency p99 at the allocator']['limit']
+    assert idle.startswith('floor: the bare chain') and 'give 2.20 ms, over the target' in idle
+    assert ('woken once a period: least 0.50 / p50 0.80 ms (p50 by node: plant 0.20, guidance '
+            '0.15, velocity controller 0.25, allocator 0.10), back to back p50 0.30 ms') in idle
+    results['path_work_ms']['cold']['min'] = 0.2                         # 1.9 ms: no floor
+    idle = evaluate_targets(results)['odometry-to-setpoint latency p99 at the allocator']
+    assert 'least 0.20 / p50 0.80 ms' in idle['limit']
+    assert idle['limit'].endswith('no floor reached')
+
+
+@pytest.mark.graph
+def test_path_work_figures_are_order_statistics(quick_bench):
+    """The quick run's path work: per mode least <= median <= p99, every stage timed."""
+    out, _ = quick_bench
+    work = json.loads((out / 'bench.json').read_text())['path_work_ms']
+    for mode in ('hot', 'cold'):
+        w = work[mode]
+        assert 0.0 < w['min'] <= w['median'] <= w['p99'], mode
+        assert set(w['stages']) == {'plant', 'guidance', 'velocity_controller', 'allocator'}
+        assert all(ms > 0.0 for ms in w['stages'].values()), mode
 
 
 def test_lockstep_span_reads_the_plant_log(tmp_path):
@@ -376,15 +407,15 @@ def test_bench_doc_writes_the_readme_block_of_a_full_run_and_refuses_a_quick_one
     doc = _bench_doc()
     data = json.loads((out / 'bench.json').read_text())
     readme = tmp_path / 'README.md'
-    readme.write_text(f'# x\n\n{doc.BEGIN}\nold\n{doc.END}\n\ntail\n')
+    readme.write_text(f'# x\n\n{doc.BEGIN}\nSTALE BLOCK\n{doc.END}\n\ntail\n')
     assert doc.main([str(out / 'bench.json'), '--readme', str(readme)]) == 2   # quick: refused
-    assert 'old' in readme.read_text()
+    assert 'STALE BLOCK' in readme.read_text()
     data['quick'] = False                                  # as a full run would write it
     full = tmp_path / 'bench.json'
     full.write_text(json.dumps(data))
     assert doc.main([str(full), '--readme', str(readme)]) == 0
     text = readme.read_text()
-    assert text.startswith('# x\n\n') and text.endswith('\n\ntail\n') and 'old' not in text
+    assert text.startswith('# x\n\n') and text.endswith('\n\ntail\n') and 'STALE BLOCK' not in text
     assert doc.block_of(text) == doc.render(doc.summary(data))
     assert doc.render(doc.embedded(text)) == doc.block_of(text)   # what the README test checks
     assert doc.embedded(text)['figures']['guidance_step_ms.apso.median'] == pytest.approx(

@@ -64,6 +64,11 @@ Measured (keys of ``OUT/bench.json``; times are wall clock, ``time.perf_counter`
   sample what its node publishes, built once (``bench_runs.bench_path``), the latency at the
   allocator's setpoints; ``latency_busy2.path_ms`` beside the busy processes. Baseline the
   bare chain (``chain_ms``).
+* ``path_work_ms``: the control path's own work on a sample without its messages (each
+  node's conversions, loop update and law between its input and its answer, in this
+  process, no rclpy: ``bench_micro.bench_path_work``), woken once a navigation period
+  (``cold``) and back to back (``hot``, the baseline); the latency targets' floor is the
+  messages alone (``path_ms``) plus the least of the cold work.
 * ``realtime_cpu_ms_per_sample``: each control-path node's CPU per navigation period in the
   idle latency run; baseline a periodic rclpy node alone at that period, with nothing to do
   (``periodic_tick_cpu_ms``) and publishing one ``Odometry`` a tick
@@ -71,8 +76,9 @@ Measured (keys of ``OUT/bench.json``; times are wall clock, ``time.perf_counter`
 * ``recorder_msgs_per_s``: highest rate at which the recorder node wrote all N setpoints sent
   from this process (its bag's ``metadata.yaml``); baseline the in-process ``BagWriter``.
 
-* ``sweep``: sweep throughput with 1 and 2 Dask workers and the engine's overhead against a
-  ``multiprocessing`` pool (:mod:`auv_bringup.sweep_bench`; not in ``--quick``).
+* ``sweep``: sweep throughput with 1 and 2 Dask workers, the engine's overhead against a
+  ``multiprocessing`` pool and its cluster settings against Dask's own
+  (:mod:`auv_bringup.sweep_bench`; not in ``--quick``).
 
 Benchmarks are not tests: a slow number fails nothing; issue 7's targets read 'met' / 'not met'.
 
@@ -97,7 +103,7 @@ from typing import Any
 
 import numpy as np
 
-from auv_bringup.bench_micro import bench_guidance, bench_inner, BenchConfig
+from auv_bringup.bench_micro import bench_guidance, bench_inner, bench_path_work, BenchConfig
 from auv_bringup.bench_report import BUSY, BUSY_KEY, evaluate_targets, format_table
 from auv_bringup.bench_runs import (
     bench_chain,
@@ -137,6 +143,8 @@ def run_benchmarks(cfg: BenchConfig, out: pathlib.Path, domain_id: int,
     t0 = time.monotonic()
     for label, fun in (('guidance solvers', lambda: bench_guidance(cfg)),
                        ('velocity controller and plant', lambda: bench_inner(cfg)),
+                       ("the control path's work without its messages",
+                        lambda: bench_path_work(cfg)),
                        ('in-process runner', lambda: bench_inprocess(cfg, out)),
                        ('lockstep graph', lambda: bench_graph(
                            cfg, out, domain_id, results['inprocess_recording_wall_s']))):

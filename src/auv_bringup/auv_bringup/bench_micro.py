@@ -2,7 +2,8 @@
 
 The guidance solvers (APSO / PSO / QP step times on the same helix instances, their
 optimality gaps, the swarm's floors: random draw, fitness, loop), the velocity controller
-(NTSMC + RBF against PD) and the plant (RK4 step against one derivative). Also the sizes of a
+(NTSMC + RBF against PD), the plant (RK4 step against one derivative) and the control path's
+work on a sample without its messages (:func:`bench_path_work`). Also the sizes of a
 benchmark run (:class:`BenchConfig`), the scenario every benchmark uses and the statistics
 each figure is reported as (:func:`stats`), shared with :mod:`auv_bringup.bench_runs`.
 """
@@ -23,7 +24,11 @@ if TYPE_CHECKING:
 
 __all__ = ['BenchConfig', 'SCENARIO', 'CONTROLLER', 'stats', 'ratio', 'helix_instances',
            'helix_sequence', 'bench_guidance', 'guidance_floors', 'improved_gap_ladder',
-           'ITER_FACTORS', 'bench_inner']
+           'ITER_FACTORS', 'bench_inner', 'bench_path_work', 'PATH_STAGES']
+
+#: The stages of :func:`bench_path_work`: each node's work between taking its input on the
+#: odometry -> setpoints path and publishing its answer on it.
+PATH_STAGES = ('plant', 'guidance', 'velocity_controller', 'allocator')
 
 SCENARIO, CONTROLLER = 'case1_wave', 'mpc_apso_ntsmc'
 
@@ -329,3 +334,86 @@ def bench_inner(cfg: BenchConfig) -> dict[str, Any]:
     out['velocity_ratio_to_pd'] = ratio(out, 'velocity_step_us', 'velocity_pd_step_us')
     out['plant_ratio_to_derivative'] = ratio(out, 'plant_step_us', 'plant_derivative_us')
     return out
+
+
+def bench_path_work(cfg: BenchConfig) -> dict[str, Any]:
+    """The control path's own work on a sample, without its messages, in this process.
+
+    What each node of the path does between taking its input and publishing its answer,
+    as the real-time nodes do it (docs/DESIGN.md, Speed): the plant's step and its odometry
+    message; the guidance's reading of that message (``navigation_from_msg``), its loop
+    update and its command message; the velocity controller's reading of the command, its
+    law, the body-frame rotation and its wrench message (its reading of the odometry is left
+    out: it runs while the guidance works); the allocator's reading of the wrench, the
+    allocation and its setpoints message. The four run in a closed loop (the plant driven by
+    the allocation, no disturbance), back to back (``hot``) and then once a navigation
+    period, sleeping ``dt`` between samples as the real-time nodes do (``cold``). Samples the
+    MPC solves on are left out (their latency has its own figure). No rclpy call is made, so
+    the messages' (de)serialization and transport, which ``path_ms`` measures, are not in it.
+
+    Returns ``path_work_ms``: per mode the sum over the stages (``median``, ``p99``,
+    ``min``) [ms] and each stage's median (``stages``), with ``samples`` and ``period_s``.
+    """
+    from auv_bringup.inprocess import with_defaults
+    from auv_dynamics.params import load_vehicle_file
+    from auv_dynamics.plant import Plant
+    from auv_dynamics.plant_config import PARAMS as PLANT_PARAMS
+    from auv_dynamics.thrusters import thruster_geometry, ThrusterModel
+    from auv_guidance_mpc.loop import GuidanceLoop
+    from auv_guidance_mpc.node_config import PARAMS as GUIDANCE_PARAMS
+    from auv_guidance_mpc.node_config import settings_from_params as guidance_settings
+    from auv_msgs_py import conversions as cv
+    from auv_msgs_py.geometry import body_wrench
+    from auv_msgs_py.install_paths import default_config_path
+    from auv_thrust_alloc.node_config import allocator_from_params
+    from auv_thrust_alloc.node_config import PARAMS as ALLOC_PARAMS
+
+    scenario = load_scenario(SCENARIO)
+    params = node_parameters(scenario, load_controller(CONTROLLER))
+    plant_cfg = with_defaults(PLANT_PARAMS, params['plant'])
+    truth, thrusters = load_vehicle_file(default_config_path('auv_dynamics', 'vehicle.yaml'))
+    n = 100 if cfg.quick else 600
+    clock, period = time.perf_counter, scenario.dt
+    out: dict[str, Any] = {'samples': n, 'period_s': period}
+    for mode in ('hot', 'cold'):
+        plant = Plant(truth, dt=plant_cfg['dt'], substeps=plant_cfg['substeps'],
+                      eta0=plant_cfg['initial_pose'], nu0=plant_cfg['initial_velocity'])
+        model = ThrusterModel(thruster_geometry(thrusters))
+        guidance = GuidanceLoop(guidance_settings(with_defaults(GUIDANCE_PARAMS,
+                                                                params['guidance'])))
+        velocity = _velocity_loop(CONTROLLER)
+        allocator = allocator_from_params(with_defaults(ALLOC_PARAMS, params.get('allocator', {})),
+                                          thrusters)
+        still = np.zeros(3), np.zeros(5)
+        thrust = np.zeros(5)
+        times: dict[str, list[float]] = {stage: [] for stage in PATH_STAGES}
+        for k in range(n + 20):                     # the first 20: warm-up
+            if mode == 'cold':
+                time.sleep(period)
+            ns = k * int(round(period * 1e9))
+            t0 = clock()
+            state = plant.step(model.apply(thrust)[1], *still)
+            odom = cv.odometry_to_msg(ns, state.eta, state.nu)
+            t1 = clock()
+            nav = cv.navigation_from_msg(odom)
+            step = guidance.update(ns, nav.eta, nav.nu)
+            cmd = cv.twist_to_msg(ns, step.v_cmd)
+            t2 = clock()
+            _, v_cmd = cv.twist_from_msg(cmd)
+            tau, _ = velocity.update(ns, nav.eta, nav.nu, v_cmd)
+            wrench = cv.wrench_to_msg(ns, body_wrench(nav.roll, tau))
+            t3 = clock()
+            _, tau_body = cv.wrench_from_msg(wrench)
+            thrust = allocator.allocate(tau_body).thrust
+            cv.thrust_to_msg(ns, thrust)
+            t4 = clock()
+            if k >= 20 and step.status['solved'] != 1.0:
+                for stage, dt in zip(PATH_STAGES, (t1 - t0, t2 - t1, t3 - t2, t4 - t3),
+                                     strict=True):
+                    times[stage].append(dt)
+        total = 1e3 * np.sum([times[stage] for stage in PATH_STAGES], axis=0)
+        out[mode] = {'median': float(np.median(total)), 'p99': float(np.percentile(total, 99)),
+                     'min': float(total.min()),
+                     'stages': {stage: 1e3 * float(np.median(times[stage]))
+                                for stage in PATH_STAGES}}
+    return {'path_work_ms': out}

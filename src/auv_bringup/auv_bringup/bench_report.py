@@ -160,6 +160,22 @@ def _limit(name: str, r: dict[str, Any], bound: float) -> str:
                            'from idle each period')
                 return (f'floor: {hops}, over the target before any callback runs ({why})'
                         + (f'; {split}' if split else ''))
+            work = r.get('path_work_ms')
+            if path is not None and work is not None:
+                cold = work['cold']
+                work_text = ("; the path's own work on a sample without its messages (one "
+                             'process, idle machine; conversions, loop updates, laws), woken '
+                             f"once a period: least {cold['min']:.2f} / p50 {cold['median']:.2f}"
+                             f" ms (p50 by node: " + ', '.join(
+                                 f"{n.replace('_', ' ')} {ms:.2f}"
+                                 for n, ms in cold['stages'].items())
+                             + f"), back to back p50 {work['hot']['median']:.2f} ms")
+                if path + cold['min'] > bound:
+                    return (f'floor: {hops}{work_text}: the messages p99 and the least the '
+                            f"work takes give {path + cold['min']:.2f} ms, over the target "
+                            "(this Python code's work on the path, run cold, woken once a "
+                            'period)' + (f'; {split}' if split else ''))
+                hops += work_text
             return ((f'{split}; ' if split else '') + f'{hops}; the rest is the callbacks '
                     "of the control path (the nodes' conversions, checks and laws) and their "
                     'scheduling on the cores: no floor reached')
@@ -223,6 +239,16 @@ def _limit(name: str, r: dict[str, Any], bound: float) -> str:
     except KeyError:
         return ''
     return ''
+
+
+def _path_work_cells(work: dict[str, Any] | None) -> tuple[str, str, str]:
+    """Measured, baseline and ratio cells of the path's work (``bench_path_work``)."""
+    if work is None:
+        return 'not measured', '', ''
+    cold, hot = work['cold'], work['hot']
+    return (f"{cold['median']:.2f} / {cold['p99']:.2f} ms",
+            f"least {cold['min']:.2f} ms; back to back {hot['median']:.2f} / {hot['p99']:.2f} ms",
+            f"{cold['median'] / hot['median']:.1f}x back to back")
 
 
 def evaluate_targets(results: dict[str, Any]) -> dict[str, dict[str, Any]]:
@@ -330,6 +356,8 @@ def format_table(r: dict[str, Any]) -> str:
          f"{BUSY} busy {pq(busy.get('path_ms', nan))}",
          f"{r.get('path_ms', nan)['p99'] / r.get('chain_ms', nan)['p99']:.2f}x the bare "
          "chain's p99", ''),
+        ("control path's work, no messages, once a period, p50 / p99",
+         *_path_work_cells(r.get('path_work_ms')), ''),
         (f'bare chain: {REALTIME_HOPS} hops, woken every period, p50 / p99',
          pq(r.get('chain_ms', nan)), f"{BUSY} busy {pq(busy.get('chain_ms', nan))}",
          f"{r.get('chain_ms', nan)['p50'] / (REALTIME_HOPS * r['hop_ms']['median']):.1f}x "

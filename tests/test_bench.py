@@ -121,6 +121,10 @@ def test_bench_json_is_well_formed(quick_bench):
         else:
             assert target['value'] == pytest.approx(_get(data, target['key']))
     assert data['latency_ms']['n'] >= 10 and data['recorder_ladder']
+    for name, medians in data['guidance_step_passes_ms'].items():   # the faster pass is kept
+        assert len(medians) == 2 and data['guidance_step_ms'][name]['median'] == min(medians)
+    assert data['apso_ratio_to_qp'] == pytest.approx(
+        data['guidance_step_ms']['apso']['median'] / data['guidance_step_ms']['qp']['median'])
 
 
 @pytest.mark.graph

@@ -108,6 +108,10 @@ def helix_sequence(n: int, Ts: float,
 def bench_guidance(cfg: BenchConfig) -> dict[str, Any]:
     """Step times of APSO / PSO / QP interleaved on the same instances, then their gaps.
 
+    The step times are taken in two passes, before and after the gaps, and each solver's
+    figure is the pass with the lower median (``guidance_step_passes_ms``: both medians), as
+    this VM's speed drifts over seconds; the ratios and floors use the figures kept.
+
     A swarm step is timed as the guidance node sees it: the solves are ``Ts`` apart and the
     swarm draws the next solve's uniforms in between (``ParticleSwarm`` ``draw_ahead``), so
     each timed step starts once that draw is done; the draw itself is ``swarm_draw_ms``.
@@ -132,16 +136,39 @@ def bench_guidance(cfg: BenchConfig) -> dict[str, Any]:
     for t, eta, nu in helix_instances(5, seed=99):       # warm-up (caches, buffers)
         for g in timed.values():
             g.step(t, eta, nu, ref)
-    times: dict[str, list[float]] = {name: [] for name in solvers}
     clock = time.perf_counter
-    for t, eta, nu in instances:
-        for name, g in timed.items():
+
+    def timed_pass() -> dict[str, list[float]]:
+        times: dict[str, list[float]] = {name: [] for name in solvers}
+        for t, eta, nu in instances:
+            for name, g in timed.items():
+                g.reset()
+                g.wait_for_draw()   # the node's solves are Ts apart: the draw is made between
+                t0 = clock()
+                g.step(t, eta, nu, ref)
+                times[name].append(clock() - t0)
+        return times
+    first = timed_pass()
+    out: dict[str, Any] = {}
+    for name, profile in (('apso', 'paper'), ('pso', 'pso'), ('improved', 'improved')):
+        g = make(profile, True)
+        gaps = []
+        for t, eta, nu in instances:
             g.reset()
-            g.wait_for_draw()       # the node's solves are Ts apart: the draw is made between
-            t0 = clock()
-            g.step(t, eta, nu, ref)
-            times[name].append(clock() - t0)
-    out: dict[str, Any] = {'guidance_step_ms': {n: stats(v, 1e3) for n, v in times.items()}}
+            gaps.append(g.step(t, eta, nu, ref).gap)
+        out[f'{name}_gap'] = gap_stats(gaps)
+    g = make('improved', True)
+    out['improved_gap_sequence'] = gap_stats(
+        [g.step(t, eta, nu, ref).gap
+         for t, eta, nu in helix_sequence(cfg.guidance_instances, g.config.Ts)])
+    out['improved_gap_ladder'] = improved_gap_ladder(cfg, ref)
+    out['improved_solve_share'] = load_scenario(SCENARIO).dt / g.config.Ts
+    # the step times again, after the gaps: each solver's figure is its faster pass (the
+    # machine's speed drifts over seconds); the ratios and floors use the figures kept
+    passes = [{n: stats(v, 1e3) for n, v in times.items()} for times in (first, timed_pass())]
+    out['guidance_step_passes_ms'] = {n: [p[n]['median'] for p in passes] for n in solvers}
+    out['guidance_step_ms'] = {n: min((p[n] for p in passes), key=lambda st: st['median'])
+                               for n in solvers}
     out['apso_ratio_to_qp'] = ratio(out['guidance_step_ms'], 'apso', 'qp')
     out['pso_ratio_to_qp'] = ratio(out['guidance_step_ms'], 'pso', 'qp')
     pso_cfg = timed['apso'].pso_config
@@ -157,19 +184,6 @@ def bench_guidance(cfg: BenchConfig) -> dict[str, Any]:
         out['swarm_draw_ms']['median']
     out.update(guidance_floors(timed['apso'], out['guidance_step_ms']['qp']['median'],
                                instances, ref))
-    for name, profile in (('apso', 'paper'), ('pso', 'pso'), ('improved', 'improved')):
-        g = make(profile, True)
-        gaps = []
-        for t, eta, nu in instances:
-            g.reset()
-            gaps.append(g.step(t, eta, nu, ref).gap)
-        out[f'{name}_gap'] = gap_stats(gaps)
-    g = make('improved', True)
-    out['improved_gap_sequence'] = gap_stats(
-        [g.step(t, eta, nu, ref).gap
-         for t, eta, nu in helix_sequence(cfg.guidance_instances, g.config.Ts)])
-    out['improved_gap_ladder'] = improved_gap_ladder(cfg, ref)
-    out['improved_solve_share'] = load_scenario(SCENARIO).dt / g.config.Ts
     return out
 
 

@@ -264,6 +264,9 @@ def test_a_target_not_met_names_what_stops_it_from_the_same_run():
     assert '1.65x' in got['sweep speed-up, 2 Dask workers / 1']['limit']   # 99 / 60
     assert got['sweep speed-up, 2 Dask workers / 1']['limit'].startswith('floor:')  # < 1.8
     assert '+4 ms' in got['sweep speed-up, 2 Dask workers / 1']['limit']
+    faster = {**results, 'sweep': {**results['sweep'], 'dask_overhead_s_per_run': -0.042}}
+    assert '(Dask -42 ms a run)' in evaluate_targets(faster)[
+        'sweep speed-up, 2 Dask workers / 1']['limit']              # a sign, not '+-42'
     # a figure missing: no limit is made up, and a target not measured has none
     del results['swarm_loop_ms']
     got = evaluate_targets(results)

@@ -232,7 +232,7 @@ def _limit(name: str, r: dict[str, Any], bound: float) -> str:
         if name.startswith('sweep speed-up'):
             pool = get('sweep.pool_runs_per_min_2w') / get('sweep.runs_per_min_1w')
             text = (f'a multiprocessing pool of 2, no Dask, {pool:.2f}x in the same run (Dask '
-                    f"+{1e3 * get('sweep.dask_overhead_s_per_run'):.0f} ms a run)")
+                    f"{1e3 * get('sweep.dask_overhead_s_per_run'):+.0f} ms a run)")
             if pool < SPEEDUP_TARGET:
                 return f'floor: {text}: the two cores, shared with the bench process'
             return f"{text}: Dask's overhead, no floor reached"

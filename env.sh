@@ -24,6 +24,8 @@ export PATH
 # DDS stays on this machine unless the user chose otherwise.
 export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
 export AUV_ROOT="$_auv_root"
-# Compiled numba kernels of the libraries (filled by `make setup`, git-ignored).
-export NUMBA_CACHE_DIR=${NUMBA_CACHE_DIR:-$_auv_root/.numba_cache}
+# Compiled numba kernels of the libraries (filled by `make setup`, git-ignored). Always the
+# workspace's own, whatever the caller's environment names: setup fills it and empties it
+# when it rebuilds, and must neither miss it nor empty a cache shared with other projects.
+export NUMBA_CACHE_DIR="$_auv_root/.numba_cache"
 unset _auv_root

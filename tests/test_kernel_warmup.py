@@ -110,3 +110,22 @@ def test_warm_up_leaves_the_objects_as_they_were():
         (tau_a, _), (tau_b, _) = (v_cold.update(ns, eta, nu, a.v_cmd),
                                   v_warm.update(ns, eta, nu, b.v_cmd))
         assert np.array_equal(tau_a, tau_b)
+
+
+def test_env_sh_always_names_the_workspaces_kernel_cache():
+    """``env.sh`` points numba at the workspace's own cache even when the caller's
+    environment names another one (``make setup`` fills and empties that folder)."""
+    import os
+    import pathlib
+    import subprocess
+
+    root = pathlib.Path(__file__).resolve().parents[1]
+
+    def cache(env):
+        return subprocess.run(['bash', '-c', f'. "{root}/env.sh" >/dev/null && '
+                               'echo "$NUMBA_CACHE_DIR"'], env=env, capture_output=True,
+                              text=True, check=True).stdout.strip()
+
+    base = {k: v for k, v in os.environ.items() if k != 'NUMBA_CACHE_DIR'}
+    assert cache(base) == str(root / '.numba_cache')
+    assert cache({**base, 'NUMBA_CACHE_DIR': '/elsewhere/cache'}) == str(root / '.numba_cache')

@@ -568,18 +568,29 @@ def test_violation_is_the_numpy_maximum_of_the_box_and_row_excesses():
 
 def test_drawing_ahead_replays_the_solves_of_drawing_at_each_solve():
     """draw_ahead changes when the uniforms are drawn, not which: the same seed gives the same
-    solves, bit for bit, over a sequence of problems."""
+    solves, bit for bit, over a sequence of problems, whether the owner starts each next
+    draw (``draw_next``, twice on some: the second is a no-op), lets the solve draw (no
+    ``draw_next``) or mixes the two."""
     def fit(X):
         return np.sum((X - 0.3) ** 2, axis=1) + 0.1 * X[:, 0]
 
     cfg = PsoConfig(n_particles=20, n_iter=15)
     now = ParticleSwarm(cfg, np.random.default_rng(7))
     ahead = ParticleSwarm(cfg, np.random.default_rng(7), draw_ahead=4)
+    idle = ParticleSwarm(cfg, np.random.default_rng(7), draw_ahead=4)   # never draw_next
+    mixed = ParticleSwarm(cfg, np.random.default_rng(7), draw_ahead=4)
     lb, ub = -np.ones(4), np.ones(4)
-    for k in range(5):
+    for k in range(6):
         a = now.minimize(fit, lb, ub, x0=np.full(4, 0.1 * k))
-        b = ahead.minimize(fit, lb, ub, x0=np.full(4, 0.1 * k))
-        assert np.array_equal(a.x, b.x) and a.cost == b.cost
+        for swarm in (ahead, idle, mixed):
+            b = swarm.minimize(fit, lb, ub, x0=np.full(4, 0.1 * k))
+            assert np.array_equal(a.x, b.x) and a.cost == b.cost
+        ahead.draw_next()
+        if k % 2:
+            ahead.draw_next()
+            mixed.draw_next()
+        now.draw_next()                                 # no draw_ahead: a no-op
+    assert idle._pending is None and ahead._pending is not None
     ahead.wait_for_draw()
     with pytest.raises(ValueError, match='draws ahead for 4-dimensional problems'):
         ahead.minimize(fit, -np.ones(3), np.ones(3))

@@ -147,6 +147,7 @@ def bench_guidance(cfg: BenchConfig) -> dict[str, Any]:
                 t0 = clock()
                 g.step(t, eta, nu, ref)
                 times[name].append(clock() - t0)
+                g.draw_next()       # started once the step's answer is out, as the node does
         return times
     first = timed_pass()
     out: dict[str, Any] = {}
@@ -225,6 +226,7 @@ def improved_gap_ladder(cfg: BenchConfig, ref: Any) -> list[dict[str, Any]]:
             t0 = clock()
             res = g.step(t, eta, nu, ref)
             times.append(clock() - t0)
+            g.draw_next()
             gaps.append(res.gap)
         rungs.append({'iter_factor': k, 'n_iter': swarm.n_iter,
                       'n_particles': swarm.n_particles, **gap_stats(gaps),
@@ -421,6 +423,7 @@ def bench_path_work(cfg: BenchConfig) -> dict[str, Any]:
             thrust = allocator.allocate(tau_body).thrust
             cv.thrust_to_msg(ns, thrust)
             t4 = clock()
+            guidance.draw_next()                    # after its answer, as the node
             if k >= 20 and step.status['solved'] != 1.0:
                 for stage, dt in zip(PATH_STAGES, (t1 - t0, t2 - t1, t3 - t2, t4 - t3),
                                      strict=True):

@@ -215,6 +215,7 @@ def run_inprocess(params: dict[str, dict[str, Any]], bag: str | pathlib.Path | N
                    out.eta_dot_ref, WORLD_FRAME, 'reference')
             if recording:
                 record(GUIDANCE_STATUS, ns, cv.status_to_msg, guidance_status(out.status))
+            guidance.draw_next()        # as the node: the next solve's draw, between solves
             tau, vstatus = velocity.update(ns, eta, nu, out.v_cmd)
             record(WRENCH_CMD, ns, cv.wrench_to_msg, ns, tau)
             if recording:

@@ -183,6 +183,7 @@ class GuidanceNode(Node):
             (self.pub_ref, lambda: cv.odometry_to_msg(ns, out.eta_ref, out.eta_dot_ref,
                                                       child_frame_id='reference')),
             (self.pub_status, lambda: cv.status_to_msg({**out.status, **self.status_extra()})))
+        self.loop.draw_next()       # the next solve's random draw, now that the answer is out
 
     def publish_safe(self, ns: int, success: float = 1.0) -> None:
         """Zero velocity command (the documented safe output) with a status saying why; in

@@ -200,6 +200,13 @@ class GuidanceLoop:
         if self.mpc is not None:
             self.mpc.reset()
 
+    def draw_next(self) -> None:
+        """Once a sample's output is out: start drawing the MPC swarm's uniforms for its next
+        solve between solves (:meth:`MpcGuidance.draw_next`; a no-op when they are drawn
+        already, and for the QP and the PD outer loop). Without it a solve draws them."""
+        if self.mpc is not None:
+            self.mpc.draw_next()
+
     def warm_up(self) -> None:
         """Load the compiled kernels of this loop's laws (numba's on-disk cache, read at a
         kernel's first call: a few tenths of a second in a fresh process) before the first

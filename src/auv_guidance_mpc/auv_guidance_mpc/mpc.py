@@ -318,6 +318,14 @@ class MpcGuidance:
         self._prev_dU: NDArray[np.float64] | None = None
         self._prev_cmd: NDArray[np.float64] | None = None
 
+    def draw_next(self) -> None:
+        """Start drawing the swarm's uniforms for the next solve, between solves
+        (:meth:`~auv_guidance_mpc.pso.ParticleSwarm.draw_next`); call it once the step's
+        results are out. Without it the next solve draws them itself (the same numbers).
+        No-op for the QP."""
+        if self._swarm is not None:
+            self._swarm.draw_next()
+
     def wait_for_draw(self) -> None:
         """Block until the swarm's uniforms for the next solve are drawn (they are drawn
         ahead, between solves: :class:`~auv_guidance_mpc.pso.ParticleSwarm` ``draw_ahead``);

@@ -34,9 +34,12 @@ uniforms (204,000 for the paper's swarm) is a fixed cost (``swarm_draw_ms`` of `
 Drawing ahead (``draw_ahead``, what :class:`~auv_guidance_mpc.mpc.MpcGuidance` uses): the
 uniforms of a solve do not depend on the problem, so a swarm built for ``D``-dimensional
 problems draws the next solve's slab on a worker thread (numpy releases the GIL while it
-fills an array) as soon as a solve ends, and the next solve only waits for it if it comes
-sooner than the draw takes. The generator still gives one slab per solve in the same order,
-so the results are the same bits with and without.
+fills an array) once its owner calls :meth:`ParticleSwarm.draw_next` (the guidance node: after
+its command is out, so that the draw does not run beside the rest of the step and the
+publish), and the next solve only waits for it if it comes sooner than the draw takes; a
+solve with no draw started since the last one draws in the solve. The first slab is drawn
+ahead at construction. The generator gives one slab per solve in the same order either
+way, so the results are the same bits with and without.
 """
 
 from __future__ import annotations
@@ -396,7 +399,7 @@ class ParticleSwarm:
         Seeded generator; the only source of randomness.
     draw_ahead : int, optional
         Dimension ``D`` of every problem this swarm will solve: the uniforms of the next
-        solve are drawn on a worker thread as soon as a solve ends (module note), and a
+        solve are drawn on a worker thread from :meth:`draw_next` on (module note), and a
         problem of another dimension is refused. ``None`` (default): drawn at each solve.
 
     Notes
@@ -431,6 +434,14 @@ class ParticleSwarm:
         """Start drawing the next solve's uniforms (the last solve is done with the slab)."""
         self._pending = (_drawer().submit(self.rng.random, out=self._slab), os.getpid())
 
+    def draw_next(self) -> None:
+        """Start drawing the next solve's uniforms on the worker thread, unless they are
+        drawn or being drawn already (no-op without ``draw_ahead``). Call it once the
+        results of a solve are out; the next solve waits for the draw if it has not ended.
+        """
+        if self.draw_ahead is not None and self._pending is None:
+            self._draw_next()
+
     def wait_for_draw(self) -> None:
         """Block until the uniforms drawn ahead for the next solve are ready (no-op without
         ``draw_ahead``); for benchmarks that time a solve as a caller between samples sees it.
@@ -444,7 +455,7 @@ class ParticleSwarm:
             self.rng.random(out=ws.rand)
             return ws.rand
         pending, self._pending = self._pending, None
-        if pending is None:                 # not drawn ahead (cannot happen after __init__)
+        if pending is None:                 # no draw_next since the last solve: draw now
             self.rng.random(out=self._slab)
         elif pending[1] != os.getpid():
             raise RuntimeError('ParticleSwarm: the next uniforms were drawn ahead in process '
@@ -507,11 +518,7 @@ class ParticleSwarm:
 
         # One draw for the whole solve: slabs 0, 1 initialise x and V, then (r1, r2) per iter.
         rand = self._uniforms(ws)
-        try:
-            return self._run(fitness, ws, rand, lo, hi, span, start, quad, t_start)
-        finally:
-            if self.draw_ahead is not None:
-                self._draw_next()
+        return self._run(fitness, ws, rand, lo, hi, span, start, quad, t_start)
 
     def _run(self, fitness: Fitness, ws: _Workspace, rand: NDArray[np.float64],
              lo: NDArray[np.float64], hi: NDArray[np.float64], span: NDArray[np.float64],

@@ -155,6 +155,43 @@ def test_the_gap_ladder_multiplies_the_improved_swarm_budget(quick_bench):
     assert data['improved_solve_share'] == pytest.approx(load_scenario(SCENARIO).dt / mpc_cfg.Ts)
 
 
+class _Solver:
+    """A guidance with the swarm's draw protocol: ``draw_next`` starts a draw that stays in
+    flight until ``wait_for_draw``; ``step`` notes which solvers' draws were in flight."""
+
+    def __init__(self, name, everyone, log):
+        self.name, self.everyone, self.log, self.drawing = name, everyone, log, False
+
+    def reset(self):
+        pass
+
+    def draw_next(self):
+        self.drawing = True
+        self.log.append(('draw', self.name))
+
+    def wait_for_draw(self):
+        self.drawing = False
+
+    def step(self, t, eta, nu, ref):
+        self.log.append(('step', self.name, t, [s.name for s in self.everyone if s.drawing]))
+
+
+def test_timed_steps_run_no_draw_beside_the_timed_step():
+    """Each solver's step on each instance is timed once, in the solvers' order, with no
+    solver's random draw in flight (a guidance node has one swarm, drawing between its
+    solves); the next draw starts after each step, as the node starts it."""
+    from auv_bringup.bench_micro import timed_steps
+
+    everyone, log = [], []
+    everyone += [_Solver(n, everyone, log) for n in ('apso', 'pso', 'qp')]
+    ticks = iter(range(1000))
+    times = timed_steps({s.name: s for s in everyone}, [(0.0, None, None), (0.1, None, None)],
+                        None, clock=lambda: float(next(ticks)))
+    assert log == [event for t in (0.0, 0.1) for n in ('apso', 'pso', 'qp')
+                   for event in (('step', n, t, []), ('draw', n))]
+    assert times == {n: [1.0, 1.0] for n in ('apso', 'pso', 'qp')}   # one tick a step
+
+
 def _ladder(medians, steps):
     """A gap ladder of the paper's swarm size (100 particles x 50 iterations at 1x)."""
     return [{'iter_factor': k, 'n_iter': 50 * k, 'n_particles': 100, 'median': median,

@@ -23,8 +23,9 @@ if TYPE_CHECKING:
     from auv_velocity_ntsmc.loop import VelocityLoop
 
 __all__ = ['BenchConfig', 'SCENARIO', 'CONTROLLER', 'stats', 'ratio', 'helix_instances',
-           'helix_sequence', 'bench_guidance', 'guidance_floors', 'improved_gap_ladder',
-           'ITER_FACTORS', 'bench_inner', 'bench_path_work', 'PATH_STAGES']
+           'helix_sequence', 'bench_guidance', 'timed_steps', 'guidance_floors',
+           'improved_gap_ladder', 'ITER_FACTORS', 'bench_inner', 'bench_path_work',
+           'PATH_STAGES']
 
 #: The stages of :func:`bench_path_work`: each node's work between taking its input on the
 #: odometry -> setpoints path and publishing its answer on it.
@@ -114,7 +115,8 @@ def bench_guidance(cfg: BenchConfig) -> dict[str, Any]:
 
     A swarm step is timed as the guidance node sees it: the solves are ``Ts`` apart and the
     swarm draws the next solve's uniforms in between (``ParticleSwarm`` ``draw_ahead``), so
-    each timed step starts once that draw is done; the draw itself is ``swarm_draw_ms``.
+    each timed step starts once the draws are done (:func:`timed_steps`: every solver's, as
+    a node has one swarm); the draw itself is ``swarm_draw_ms``.
     Last, the ``improved`` profile's gap against its swarm budget
     (:func:`improved_gap_ladder`; its first rung measures the configured profile again, over
     the first ``min(guidance_instances, 60)`` samples of the sequence of
@@ -137,19 +139,7 @@ def bench_guidance(cfg: BenchConfig) -> dict[str, Any]:
         for g in timed.values():
             g.step(t, eta, nu, ref)
     clock = time.perf_counter
-
-    def timed_pass() -> dict[str, list[float]]:
-        times: dict[str, list[float]] = {name: [] for name in solvers}
-        for t, eta, nu in instances:
-            for name, g in timed.items():
-                g.reset()
-                g.wait_for_draw()   # the node's solves are Ts apart: the draw is made between
-                t0 = clock()
-                g.step(t, eta, nu, ref)
-                times[name].append(clock() - t0)
-                g.draw_next()       # started once the step's answer is out, as the node does
-        return times
-    first = timed_pass()
+    first = timed_steps(timed, instances, ref, clock)
     out: dict[str, Any] = {}
     for name, profile in (('apso', 'paper'), ('pso', 'pso'), ('improved', 'improved')):
         g = make(profile, True)
@@ -166,7 +156,8 @@ def bench_guidance(cfg: BenchConfig) -> dict[str, Any]:
     out['improved_solve_share'] = load_scenario(SCENARIO).dt / g.config.Ts
     # the step times again, after the gaps: each solver's figure is its faster pass (the
     # machine's speed drifts over seconds); the ratios and floors use the figures kept
-    passes = [{n: stats(v, 1e3) for n, v in times.items()} for times in (first, timed_pass())]
+    second = timed_steps(timed, instances, ref, clock)
+    passes = [{n: stats(v, 1e3) for n, v in times.items()} for times in (first, second)]
     out['guidance_step_passes_ms'] = {n: [p[n]['median'] for p in passes] for n in solvers}
     out['guidance_step_ms'] = {n: min((p[n] for p in passes), key=lambda st: st['median'])
                                for n in solvers}
@@ -186,6 +177,33 @@ def bench_guidance(cfg: BenchConfig) -> dict[str, Any]:
     out.update(guidance_floors(timed['apso'], out['guidance_step_ms']['qp']['median'],
                                instances, ref))
     return out
+
+
+def timed_steps(solvers: dict[str, Any], instances: list, ref: Any,
+                clock: Any = time.perf_counter) -> dict[str, list[float]]:
+    """Wall time [s] of each solver's ``step`` on each instance, the solvers interleaved on
+    the same instance (``solvers``: name -> :class:`~auv_guidance_mpc.mpc.MpcGuidance`).
+
+    Each step starts from ``reset`` once the random draws of *every* solver are done: a
+    guidance node has one swarm, whose draw for the next solve runs between its solves
+    (``draw_next`` once the step's answer is out, as the node calls it), so no draw runs
+    beside a solve there. Waiting only for the timed solver's own draw left the previous
+    solver's draw (0.8 ms filling a 1.6 MB slab, on the other core) running beside the
+    step, which no node does: ad hoc on a 2-core Intel Xeon VM (session 18, a test run
+    beside), the PSO step took 1.40 ms that way and 0.76 ms with every draw awaited, the
+    QP 0.93 and 0.29 ms, the APSO (timed first, after the QP's short step) 0.72 and 0.72.
+    """
+    times: dict[str, list[float]] = {name: [] for name in solvers}
+    for t, eta, nu in instances:
+        for name, g in solvers.items():
+            g.reset()
+            for other in solvers.values():  # no swarm's draw beside the timed step
+                other.wait_for_draw()
+            t0 = clock()
+            g.step(t, eta, nu, ref)
+            times[name].append(clock() - t0)
+            g.draw_next()       # started once the step's answer is out, as the node does
+    return times
 
 
 def gap_stats(gaps: list[float]) -> dict[str, float]:
@@ -228,6 +246,7 @@ def improved_gap_ladder(cfg: BenchConfig, ref: Any) -> list[dict[str, Any]]:
             times.append(clock() - t0)
             g.draw_next()
             gaps.append(res.gap)
+        g.wait_for_draw()           # no rung's draw runs on into the next figure
         rungs.append({'iter_factor': k, 'n_iter': swarm.n_iter,
                       'n_particles': swarm.n_particles, **gap_stats(gaps),
                       'step_ms': 1e3 * float(np.median(times))})

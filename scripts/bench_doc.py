@@ -46,6 +46,8 @@ FIGURES = (
     ('lockstep graph step', 'graph_step_ms', '{:.2f} ms'),
     ('lockstep graph sequential hops per step', 'graph_hops_per_step', '{:.2f}'),
     ('lockstep graph CPU of the nodes a step / cores', 'graph_cpu_floor_ms', '{:.2f} ms'),
+    ("lockstep graph's messages alone (no work), a step", 'graph_messages_step_ms',
+     '{:.2f} ms'),
     ('one bare rclpy hop, median (transport floor = hops per step x hop)', 'hop_ms.median',
      '{:.3f} ms'),
     ('same hop with the SingleThreadedExecutor (baseline)', 'hop_single_ms.median',

@@ -29,7 +29,9 @@ REQUIRED += ['apso_ratio_to_qp', 'apso_gap.median', 'apso_gap.max', 'pso_gap.med
              'latency_busy2.allocator_latency_ms.p99', 'latency_busy2.busy_processes',
              'recorder_msgs_per_s', 'bag_writer_msgs_per_s', 'machine.cores',
              'hop_ms.median', 'hop_single_ms.median', 'hop_cpu_ms', 'hop_cpu_single_ms',
-             'graph_hops_per_step', 'graph_cpu_floor_ms', 'qp_preview_ms.median',
+             'graph_hops_per_step', 'graph_cpu_floor_ms', 'graph_messages_step_ms',
+             'graph_messages_realtime_factor', 'graph_messages_cpu_floor_ms',
+             'qp_preview_ms.median',
              'qp_cost_ms.median', 'qp_rows_ms.median', 'solve_share',
              'allocator_latency_held_ms.p99', 'latency_busy2.solve_share',
              'chain_ms.p50', 'chain_ms.p99', 'latency_busy2.chain_ms.p99',
@@ -526,6 +528,50 @@ def test_graph_limit_names_the_hops_and_the_nodes_cpu():
     results['graph_cpu_floor_ms'] = 2.0
     assert 'run beside the hops' in evaluate_targets(results)[
         'lockstep graph real-time factor']['limit']
+
+
+def test_graph_limit_is_the_graphs_messages_where_they_alone_miss_the_bound():
+    """The graph's messages with no work (bench_lockstep_messages) are the floor of a graph
+    target they miss already; where they meet it, the nodes' CPU decides as before."""
+    results = {'graph_realtime_factor': 3.0, 'graph_floor_ratio': 6.0, 'graph_step_ms': 3.3,
+               'graph_floor_ms': 0.55, 'graph_hops_per_step': 3.01, 'machine': {'cores': 2},
+               'graph_cpu_floor_ms': 2.3, 'graph_cpu_ms_per_step': {'plant': 0.8},
+               'graph_messages_step_ms': 1.5, 'graph_messages_realtime_factor': 10 / 1.5}
+    targets = evaluate_targets(results)
+    rtf = targets['lockstep graph real-time factor']['limit']
+    ratio = targets['lockstep graph step / transport floor (its hops of a bare hop)']['limit']
+    for limit in (rtf, ratio):
+        assert limit.startswith("floor: the graph's messages alone")
+        assert '1.50 ms a step' in limit and 'the other 1.80 ms' in limit     # 3.3 - 1.5
+    assert '(real-time factor 6.7)' in rtf and '(2.73x the bare hops)' in ratio  # 1.5 / 0.55
+    # each row judges the messages by its own bound: at 0.8 ms, RTF 12.5 >= 10 but 1.45x the
+    # hops > 1.3; at 0.7 ms (1.27x) neither, and the nodes' CPU (70% of the step) is no floor
+    results.update(graph_messages_step_ms=0.8, graph_messages_realtime_factor=10 / 0.8)
+    targets = evaluate_targets(results)
+    assert 'run beside the hops' in targets['lockstep graph real-time factor']['limit']
+    assert '(1.45x the bare hops)' in targets[
+        'lockstep graph step / transport floor (its hops of a bare hop)']['limit']
+    results.update(graph_messages_step_ms=0.7, graph_messages_realtime_factor=10 / 0.7)
+    for limit in (t['limit'] for t in evaluate_targets(results).values() if t['limit']):
+        assert limit.startswith('3.01 bare hops') and 'run beside the hops' in limit
+
+
+@pytest.mark.graph
+def test_the_graphs_messages_run_every_step_with_the_graphs_hops(quick_bench):
+    """The messages-only lockstep graph ran all its timed steps (the plant steps only once
+    the setpoints and the disturbance of its step are in), counts the graph's hops, and its
+    real-time factor is the step's."""
+    from auv_bringup.scenario import load_scenario
+
+    out, done = quick_bench
+    assert done.returncode == 0, done.stderr[-3000:]
+    data = json.loads((out / 'bench.json').read_text())
+    assert data['graph_messages_steps'] == 200                     # BenchConfig.quick_run()
+    assert data['graph_messages_hops_per_step'] == data['graph_hops_per_step']
+    assert data['graph_messages_realtime_factor'] * data['graph_messages_step_ms'] == \
+        pytest.approx(1e3 * load_scenario(SCENARIO).dt)
+    assert data['graph_messages_cpu_floor_ms'] == pytest.approx(
+        data['graph_messages_cpu_ms'] / data['machine']['cores'])
 
 
 def test_lockstep_span_reads_a_namespaced_plant_log(tmp_path):

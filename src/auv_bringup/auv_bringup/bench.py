@@ -48,6 +48,11 @@ Measured (keys of ``OUT/bench.json``; times are wall clock, ``time.perf_counter`
   ``graph_floor_ms`` = hops per step x the median hop, ``graph_floor_ratio`` = step / floor
   (target <= 1.3). ``hop_cpu_ms``: the ping's CPU per round trip; ``hop_single_ms`` and
   ``hop_cpu_single_ms``: the same with both ends on the ``SingleThreadedExecutor``.
+* ``graph_messages_step_ms``: the lockstep graph's messages with no work, one process per
+  node sending per step what its node sends, built once, and waiting for what it waits for,
+  the recorder taking every topic raw (``bench_runs.bench_lockstep_messages``; also its
+  ``_p50_ms``, ``_realtime_factor``, ``_cpu_ms`` and ``_cpu_floor_ms``): where it is over a
+  graph target already, the target's floor. Baseline the graph's step and its bare hops.
 * ``allocator_latency_ms``: real-time graph (nodes of the control path at ``SCHED_FIFO``, as the
   launcher runs them), odometry stamp -> the allocator's publication of the setpoints that
   answer it, as the allocator measures it (``latency`` of ``/auv/thrusters/status``);
@@ -111,6 +116,7 @@ from auv_bringup.bench_runs import (
     bench_hop,
     bench_inprocess,
     bench_latency,
+    bench_lockstep_messages,
     bench_path,
     bench_periodic,
     bench_recorder,
@@ -155,6 +161,8 @@ def run_benchmarks(cfg: BenchConfig, out: pathlib.Path, domain_id: int,
         log('[bench] transport floor (one bare rclpy hop) ...')
         results.update(bench_hop(cfg, domain_id))
         results.update(graph_floor(results, cfg))
+        log("[bench] the lockstep graph's messages without its work ...")
+        results.update(bench_lockstep_messages(cfg, domain_id))
         log('[bench] real-time latency ...')
         results.update(bench_latency(cfg, out, bench, domain_id))
         log('[bench] transport floor of the real-time chain (bare hops, woken each period) ...')

@@ -96,6 +96,21 @@ def _limit(name: str, r: dict[str, Any], bound: float) -> str:
         if name.startswith('lockstep graph'):
             hops = (f"{get('graph_hops_per_step'):.2f} bare hops a step "
                     f"{get('graph_floor_ms'):.2f} ms of a {get('graph_step_ms'):.2f} ms step")
+            msgs = _lookup(r, 'graph_messages_step_ms')
+            if msgs is not None:
+                # the graph's messages alone, no work: over the target, they are its floor
+                if name.startswith('lockstep graph real-time'):
+                    floor = get('graph_messages_realtime_factor')
+                    over, what = floor < bound, f'real-time factor {floor:.1f}'
+                else:
+                    floor = msgs / get('graph_floor_ms')
+                    over, what = floor > bound, f'{floor:.2f}x the bare hops'
+                if over:
+                    return (f"floor: the graph's messages alone (each node's of a step, built "
+                            'once, no work; the recorder taking every topic) take '
+                            f'{msgs:.2f} ms a step ({what}), over the target before any work: '
+                            f'{hops}; the work and the bag the other '
+                            f"{get('graph_step_ms') - msgs:.2f} ms")
             cpu = _lookup(r, 'graph_cpu_floor_ms')
             if cpu is None:
                 return f"{hops}: the rest is the nodes' callbacks, no floor reached"
@@ -332,6 +347,12 @@ def format_table(r: dict[str, Any]) -> str:
          f"{r['graph_hops_per_step']:.2f} bare hops {r['graph_floor_ms']:.2f} ms (hop p50 "
          f"{r['hop_ms']['median']:.3f} ms)", f"{r['graph_floor_ratio']:.1f}x",
          status['graph_floor_ratio']),
+        ("lockstep graph's messages, no work, a step",
+         f"{r.get('graph_messages_step_ms', nan['p50']):.2f} ms",
+         f"p50 {r.get('graph_messages_step_p50_ms', nan['p50']):.2f} ms; CPU a step / cores "
+         f"{r.get('graph_messages_cpu_floor_ms', nan['p50']):.2f} ms",
+         f"{r.get('graph_messages_step_ms', nan['p50']) / r['graph_floor_ms']:.1f}x bare hops",
+         ''),
         ("bare hop p50, EventsExecutor (the nodes')", f"{r['hop_ms']['median']:.3f} ms",
          f"SingleThreadedExecutor {r['hop_single_ms']['median']:.3f} ms",
          f"{r['hop_ms']['median'] / r['hop_single_ms']['median']:.2f}x", ''),

@@ -32,7 +32,8 @@ from auv_msgs_py.contract import TOPICS
 
 __all__ = ['scenario_params', 'bench_inprocess', 'lockstep_span', 'bench_graph', 'BenchNode',
            'bench_chain', 'bench_path', 'bench_hop', 'bench_periodic', 'graph_floor',
-           'lockstep_hops', 'LOCKSTEP_HOPS', 'bench_latency', 'bench_recorder', 'ChildCpu']
+           'lockstep_hops', 'LOCKSTEP_HOPS', 'bench_latency', 'bench_recorder', 'ChildCpu',
+           'bench_lockstep_messages']
 
 #: Sequential hops of a lockstep step that waits for the guidance: odometry -> guidance ->
 #: velocity controller -> allocator -> plant (the disturbance answers beside the guidance,
@@ -544,6 +545,207 @@ def bench_path(cfg: BenchConfig, domain_id: int, busy: int = 0) -> dict[str, Any
                               [('velocity', 0), ('guidance', 0), ('plant', 0)], cfg,
                               domain_id, busy)
     return {'path_ms': _percentiles(lat), 'path_priority_granted': granted}
+
+
+#: One process of the lockstep graph's messages with no work (:func:`bench_lockstep_messages`),
+#: ``role hold n`` from its arguments: each role sends per step what its node sends in lockstep,
+#: in its order, built once, and waits for what its node waits for. ``plant`` publishes
+#: ``/clock`` and the odometry at ``t_n`` and steps to ``t_n+1`` once the setpoints, the
+#: current and the disturbance wrench stamped ``t_n`` are in (re-sending after 0.5 s without
+#: them, as the plant does); ``disturbance`` answers each tick with the current and the wrench;
+#: ``guidance`` each odometry sample with the command, the reference and its status;
+#: ``velocity`` the sample with the wrench and its status, waiting for the command of the same
+#: stamp only every ``hold``-th step (the held command between MPC solves); ``allocator`` the
+#: wrench with the setpoints and its status; ``recorder`` takes every topic raw, as the
+#: recorder subscribes, and drops it. All but the plant run on ``/clock`` time
+#: (``use_sim_time``, as the launcher starts them), on the graph's executor, with the
+#: contract's QoS. The plant prints the wall time [s, ``time.time``] of every step.
+_LOCKSTEP = """
+import json, sys, time
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.parameter import Parameter
+from geometry_msgs.msg import TwistStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from auv_msgs_py import conversions as cv
+from auv_msgs_py.contract import THRUSTER_NAMES, TOPICS, message_class
+from auv_msgs_py.node_main import make_executor
+from auv_msgs_py.qos import qos_for, RECORDER_QOS
+role, hold, n = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+DT_NS = int(sys.argv[4])
+rclpy.init()
+node = rclpy.create_node(f'bench_lockstep_{role}', parameter_overrides=(
+    [] if role == 'plant' else [Parameter('use_sim_time', value=True)]))
+def name(topic):
+    return topic if topic.startswith('/') else '/bench_lockstep/' + topic
+def pub(kind, topic):
+    return node.create_publisher(kind, name(topic), qos_for(topic))
+def sub(kind, topic, callback):
+    node.create_subscription(kind, name(topic), callback, qos_for(topic))
+def status(scalars, vectors):
+    return cv.status_to_msg({**{f's{i}': 0.0 for i in range(scalars)},
+                             **{f'v{i}': [0.0] * 5 for i in range(vectors)}})
+def stamp_ns(m):
+    return m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+steps = []
+if role == 'plant':
+    clock, odom, tick, msg = pub(Clock, '/clock'), pub(Odometry, 'odometry'), Clock(), Odometry()
+    got, last = {'setpoint': -1, 'current': -1, 'wrench': -1}, [0.0]
+    def send():
+        ns = len(steps) * DT_NS
+        tick.clock.sec, tick.clock.nanosec = msg.header.stamp.sec, msg.header.stamp.nanosec = \\
+            divmod(ns, 1_000_000_000)
+        clock.publish(tick)
+        odom.publish(msg)
+        last[0] = time.monotonic()
+    def arrived(kind, m):
+        got[kind] = stamp_ns(m)
+        if all(v == len(steps) * DT_NS for v in got.values()):
+            steps.append(time.time())
+            if len(steps) <= n:
+                send()
+    sub(JointState, 'thrusters/setpoint', lambda m: arrived('setpoint', m))
+    sub(TwistStamped, 'disturbance/current', lambda m: arrived('current', m))
+    sub(WrenchStamped, 'disturbance/wrench', lambda m: arrived('wrench', m))
+    def resend():          # the first send once every node subscribes, then re-sends
+        if not steps and (odom.get_subscription_count() < 3
+                          or clock.get_subscription_count() < 5):
+            return
+        if time.monotonic() - last[0] > 0.5 and len(steps) <= n:
+            send()
+    node.create_timer(0.1, resend)
+elif role == 'disturbance':
+    current, wrench = pub(TwistStamped, 'disturbance/current'), pub(WrenchStamped,
+                                                                    'disturbance/wrench')
+    c, w = TwistStamped(), WrenchStamped()
+    def on_clock(m):
+        c.header.stamp = w.header.stamp = m.clock
+        current.publish(c)
+        wrench.publish(w)
+    sub(Clock, '/clock', on_clock)
+elif role == 'guidance':
+    cmd, ref = pub(TwistStamped, 'cmd_vel'), pub(Odometry, 'guidance/reference')
+    state, out, ref_msg, st = pub(Float64MultiArray, 'guidance/status'), TwistStamped(), \\
+        Odometry(), status(14, 0)
+    def on_odometry(m):
+        out.header.stamp = ref_msg.header.stamp = m.header.stamp
+        cmd.publish(out)
+        ref.publish(ref_msg)
+        state.publish(st)
+    sub(Odometry, 'odometry', on_odometry)
+elif role == 'velocity':
+    wrench, state = pub(WrenchStamped, 'wrench_cmd'), pub(Float64MultiArray,
+                                                          'velocity_controller/status')
+    out, st, seen = WrenchStamped(), status(5, 7), {'odometry': None, 'command': None}
+    def answer(kind, m):
+        seen[kind] = stamp_ns(m)
+        ns = seen['odometry']
+        if ns is not None and (ns // DT_NS % hold or seen['command'] == ns):
+            out.header.stamp = m.header.stamp
+            wrench.publish(out)
+            state.publish(st)
+            seen['odometry'] = None
+    sub(Odometry, 'odometry', lambda m: answer('odometry', m))
+    sub(TwistStamped, 'cmd_vel', lambda m: answer('command', m))
+elif role == 'allocator':
+    setpoint, state = pub(JointState, 'thrusters/setpoint'), pub(Float64MultiArray,
+                                                                 'thrusters/status')
+    out = JointState(name=list(THRUSTER_NAMES), effort=[0.0] * len(THRUSTER_NAMES))
+    st = status(6, 5)
+    def on_wrench(m):
+        out.header.stamp = m.header.stamp
+        setpoint.publish(out)
+        state.publish(st)
+    sub(WrenchStamped, 'wrench_cmd', on_wrench)
+else:
+    taken = [0]
+    for t in TOPICS.values():
+        if t.publisher in ('plant', 'disturbance', 'guidance', 'velocity_controller',
+                           'allocator') and t.qos != 'latched' and t.relative != 'plant/status':
+            node.create_subscription(message_class(t.type), name(t.relative),
+                                     lambda b: taken.__setitem__(0, taken[0] + 1),
+                                     RECORDER_QOS, raw=True)
+executor, _ = make_executor('events')
+executor.add_node(node)
+try:
+    while role != 'plant' or len(steps) <= n:
+        executor.spin_once(timeout_sec=0.05)
+except (KeyboardInterrupt, ExternalShutdownException):     # SIGINT: all but the plant
+    pass
+if role == 'plant':
+    print(json.dumps({'steps': steps}))
+"""
+
+#: The roles of :data:`_LOCKSTEP`, the plant last (it starts the steps).
+_LOCKSTEP_ROLES = ('recorder', 'disturbance', 'guidance', 'velocity', 'allocator', 'plant')
+
+
+def bench_lockstep_messages(cfg: BenchConfig, domain_id: int) -> dict[str, Any]:
+    """The lockstep graph's messages with no work: what its step cannot go below while the
+    nodes send what they send (the floor of the graph's targets where the transport of the
+    bare hops is not).
+
+    One process per node of the graph (:data:`_LOCKSTEP`): each sends per step the messages
+    its node sends in lockstep, built once, and waits for what its node waits for (the plant
+    for the setpoints and the disturbance of the step, the velocity controller for the
+    command on the MPC's solve steps only, as with the held command); the recorder takes
+    every topic raw. No conversion, check, law or bag write runs, and the diagnostics and the
+    recorder's readiness are left out, so the graph can only be slower. After 100 steps of
+    warm-up: ``graph_messages_step_ms`` (wall per step, as ``graph_step_ms``: mean over the
+    timed steps), ``graph_messages_step_p50_ms`` (median step), its real-time factor
+    ``graph_messages_realtime_factor`` (``dt`` / mean step), ``graph_messages_cpu_ms``
+    (CPU of the six processes a step, from ``/proc``; over the cores
+    ``graph_messages_cpu_floor_ms``), ``graph_messages_hops_per_step`` (as
+    :func:`lockstep_hops`), ``graph_messages_steps`` (the timed steps).
+    """
+    params = scenario_params(cfg, cfg.scenario_s, 'lockstep')
+    dt = load_scenario(SCENARIO).dt
+    hops = lockstep_hops(params, dt)
+    hold = max(1, round(1.0 / (hops - LOCKSTEP_HOPS + 1))) if hops < LOCKSTEP_HOPS else 1
+    n_warm, n = 100, (200 if cfg.quick else 2000)
+    env = {**os.environ, 'ROS_DOMAIN_ID': str(domain_id)}
+    args = [str(hold), str(n_warm + n), str(round(dt * 1e9))]
+    with ChildCpu(period=0.1) as cpu:
+        procs = [subprocess.Popen([sys.executable, '-c', _LOCKSTEP, role, *args], env=env,
+                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                  start_new_session=True) for role in _LOCKSTEP_ROLES]
+        plant, others = procs[-1], procs[:-1]
+        try:
+            try:
+                out, err = plant.communicate(timeout=60.0 + 0.05 * (n_warm + n))
+            except subprocess.TimeoutExpired:
+                plant.kill()
+                out, err = plant.communicate()
+        finally:
+            for proc in others:
+                proc.send_signal(signal.SIGINT)
+            errors = []
+            for role, proc in zip(_LOCKSTEP_ROLES[:-1], others, strict=True):
+                try:
+                    errors.append((role, proc.communicate(timeout=10.0)[1]))
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                    errors.append((role, proc.communicate()[1]))
+    if plant.returncode != 0 or not out.strip():
+        said = '; '.join(f'{role}: {text[-300:]}' for role, text in errors if text.strip())
+        raise RuntimeError(f'bench lockstep messages: the plant failed ({plant.returncode}): '
+                           f"{err[-500:]}{'; ' + said if said else ''}")
+    steps = np.asarray(json.loads(out.strip().splitlines()[-1])['steps'][n_warm:])
+    step_s = (steps[-1] - steps[0]) / (len(steps) - 1)
+    wall, used = cpu.between(float(steps[0]), float(steps[-1]))
+    result = {'graph_messages_step_ms': 1e3 * step_s,
+              'graph_messages_step_p50_ms': 1e3 * float(np.median(np.diff(steps))),
+              'graph_messages_realtime_factor': dt / step_s,
+              'graph_messages_steps': len(steps) - 1,
+              'graph_messages_hops_per_step': hops}
+    if wall > 0.0 and used:
+        per_step = 1e3 * sum(used.values()) / (wall / step_s)
+        result['graph_messages_cpu_ms'] = per_step
+        result['graph_messages_cpu_floor_ms'] = per_step / (os.cpu_count() or 1)
+    return result
 
 
 #: A periodic rclpy node alone (:func:`bench_periodic`): a timer every ``period`` s on the

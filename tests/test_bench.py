@@ -581,3 +581,37 @@ def test_lockstep_span_reads_a_namespaced_plant_log(tmp_path):
                    '[INFO] [104.750000000] [auv.plant]: run finished at t = 10.00 s\n'
                    '[INFO] [105.000000000] [other.planter]: run finished at t = 11.00 s\n')
     assert lockstep_span(log) == pytest.approx(3.5)
+
+
+def test_wait_then_stop_returns_the_last_ones_output_and_stops_the_others():
+    """The bench's process chains end alike: the last process's output, then every other
+    process stopped by SIGINT with what it printed to stderr, in order; a last process past
+    its time is killed, and the others are stopped all the same."""
+    import sys
+
+    from auv_bringup.bench_runs import _wait_then_stop
+
+    waiter = ('import signal, sys, time\n'
+              'signal.signal(signal.SIGINT, lambda *a: (print(sys.argv[1], file=sys.stderr),'
+              ' sys.exit(0)))\n'
+              'print("up", flush=True)\n'
+              'while True:\n    time.sleep(0.01)\n')
+
+    def start(code, *args):
+        proc = subprocess.Popen([sys.executable, '-c', code, *args], stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True)
+        if code is waiter:
+            assert proc.stdout.readline() == 'up\n'     # its SIGINT handler is in place
+        return proc
+    others = [start(waiter, 'first'), start(waiter, 'second')]
+    last = start('import sys; print("result"); print("said", file=sys.stderr)')
+    out, err, errors = _wait_then_stop(last, others, 30.0)
+    assert (out, err, last.returncode) == ('result\n', 'said\n', 0)
+    assert errors == ['first\n', 'second\n']
+    assert [p.returncode for p in others] == [0, 0]
+
+    others = [start(waiter, 'only')]
+    last = start('import time; time.sleep(60)')
+    out, err, errors = _wait_then_stop(last, others, 0.5)
+    assert last.returncode < 0 and out == ''            # killed past its time
+    assert errors == ['only\n'] and others[0].returncode == 0

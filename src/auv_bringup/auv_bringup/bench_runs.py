@@ -380,6 +380,33 @@ if role == 'sink':
 """
 
 
+def _wait_then_stop(last: subprocess.Popen, others: list[subprocess.Popen],
+                    timeout: float) -> tuple[str, str, list[str]]:
+    """Wait up to ``timeout`` s for ``last`` to end (kill it past that), then SIGINT
+    ``others`` and collect what they printed to stderr, killing one not ended 10 s later.
+
+    Returns ``last``'s stdout and stderr and the others' stderr, in their order; the others
+    are stopped however the wait ends.
+    """
+    try:
+        try:
+            out, err = last.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            last.kill()
+            out, err = last.communicate()
+    finally:
+        for proc in others:
+            proc.send_signal(signal.SIGINT)
+        errors = []
+        for proc in others:
+            try:
+                errors.append(proc.communicate(timeout=10.0)[1])
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                errors.append(proc.communicate()[1])
+    return out, err, errors
+
+
 def _run_chain(script: str, sink: tuple[str, int], others: list[tuple[str, int]],
                cfg: BenchConfig, domain_id: int, busy: int) -> tuple[NDArray[np.float64], bool]:
     """Start the processes of a chain ``script`` (``role k period n`` each; the source last,
@@ -399,24 +426,11 @@ def _run_chain(script: str, sink: tuple[str, int], others: list[tuple[str, int]]
                                  str(n_warm + n)], env=env, stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, text=True, start_new_session=True)
     load = _busy_processes(busy)
-    procs, errors = [], []
     try:
         last = start(*sink)
-        procs = [start(role, k) for role, k in others]
-        try:
-            out, err = last.communicate(timeout=60.0 + (n_warm + n) * period)
-        except subprocess.TimeoutExpired:
-            last.kill()
-            out, err = last.communicate()
+        out, err, errors = _wait_then_stop(last, [start(role, k) for role, k in others],
+                                           60.0 + (n_warm + n) * period)
     finally:
-        for proc in procs:
-            proc.send_signal(signal.SIGINT)
-        for proc in procs:
-            try:
-                errors.append(proc.communicate(timeout=10.0)[1])
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                errors.append(proc.communicate()[1])
         for proc in load:
             proc.kill()
             proc.wait()
@@ -448,6 +462,64 @@ def bench_chain(cfg: BenchConfig, domain_id: int, busy: int = 0) -> dict[str, An
             'chain_period_s': load_scenario(SCENARIO).dt, 'chain_priority_granted': granted}
 
 
+#: What the processes of :data:`_PATH` and :data:`_LOCKSTEP` share, after each defines
+#: ``node``, ``pub(kind, topic)`` and ``sub(kind, topic, callback)`` under its own namespace:
+#: status arrays of the nodes' sizes, a header's stamp [ns], and the roles that answer alike
+#: in both: ``start_guidance`` (on odometry: command, then reference and status),
+#: ``start_velocity(hold, dt_ns)`` (on odometry and command of the same stamp: wrench, then
+#: status; with ``hold`` > 1 it waits for the command only every ``hold``-th step of
+#: ``dt_ns``, the held command between MPC solves) and ``start_allocator(after)`` (on wrench:
+#: setpoints, ``after(wrench)``, then status).
+_ROLES = """
+from geometry_msgs.msg import TwistStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from auv_msgs_py import conversions as cv
+from auv_msgs_py.contract import THRUSTER_NAMES
+def status(scalars, vectors):
+    return cv.status_to_msg({**{f's{i}': 0.0 for i in range(scalars)},
+                             **{f'v{i}': [0.0] * 5 for i in range(vectors)}})
+def stamp_ns(m):
+    return m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+def start_guidance():
+    cmd, ref = pub(TwistStamped, 'cmd_vel'), pub(Odometry, 'guidance/reference')
+    state, out, ref_msg, st = pub(Float64MultiArray, 'guidance/status'), TwistStamped(), \\
+        Odometry(), status(14, 0)
+    def on_odometry(m):
+        out.header.stamp = ref_msg.header.stamp = m.header.stamp
+        cmd.publish(out)
+        ref.publish(ref_msg)
+        state.publish(st)
+    sub(Odometry, 'odometry', on_odometry)
+def start_velocity(hold, dt_ns):
+    wrench, state = pub(WrenchStamped, 'wrench_cmd'), pub(Float64MultiArray,
+                                                          'velocity_controller/status')
+    out, st, seen = WrenchStamped(), status(5, 7), {'odometry': None, 'command': None}
+    def answer(kind, m):
+        seen[kind] = stamp_ns(m)
+        ns = seen['odometry']
+        if ns is not None and (ns // dt_ns % hold or seen['command'] == ns):
+            out.header.stamp = m.header.stamp
+            wrench.publish(out)
+            state.publish(st)
+            seen['odometry'] = None
+    sub(Odometry, 'odometry', lambda m: answer('odometry', m))
+    sub(TwistStamped, 'cmd_vel', lambda m: answer('command', m))
+def start_allocator(after):
+    setpoint, state = pub(JointState, 'thrusters/setpoint'), pub(Float64MultiArray,
+                                                                 'thrusters/status')
+    out = JointState(name=list(THRUSTER_NAMES), effort=[0.0] * len(THRUSTER_NAMES))
+    st = status(6, 5)
+    def on_wrench(m):
+        out.header.stamp = m.header.stamp
+        setpoint.publish(out)
+        after(m)
+        state.publish(st)
+    sub(WrenchStamped, 'wrench_cmd', on_wrench)
+"""
+
+
 #: The processes of the control path's messages (:func:`bench_path`), one per node, each
 #: sending per sample what its node sends, in its order, built once (status arrays of the
 #: nodes' sizes), and doing nothing else: ``plant`` (a timer: odometry stamped with the
@@ -456,23 +528,12 @@ def bench_chain(cfg: BenchConfig, domain_id: int, busy: int = 0) -> dict[str, An
 #: ``allocator`` (on wrench: setpoints, then status; records ``now - stamp`` at the
 #: setpoints' publish, where the bench's allocator latency is taken). Topics, types and QoS
 #: are the contract's, under ``/bench_path``.
-_PATH = _CHAIN_START + """
-from geometry_msgs.msg import TwistStamped, WrenchStamped
-from nav_msgs.msg import Odometry
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
-from auv_msgs_py import conversions as cv
-from auv_msgs_py.contract import THRUSTER_NAMES
+_PATH = _CHAIN_START + _ROLES + """
 node = rclpy.create_node(f'bench_path_{role}')
 def pub(kind, topic):
     return node.create_publisher(kind, '/bench_path/' + topic, qos_for('/auv/' + topic))
 def sub(kind, topic, callback):
     node.create_subscription(kind, '/bench_path/' + topic, callback, qos_for('/auv/' + topic))
-def status(scalars, vectors):
-    return cv.status_to_msg({**{f's{i}': 0.0 for i in range(scalars)},
-                             **{f'v{i}': [0.0] * 5 for i in range(vectors)}})
-def stamp_ns(m):
-    return m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
 got = []
 if role == 'plant':
     odom, state = pub(Odometry, 'odometry'), pub(Float64MultiArray, 'plant/status')
@@ -483,39 +544,11 @@ if role == 'plant':
         state.publish(st)
     node.create_timer(period, tick)
 elif role == 'guidance':
-    cmd, ref = pub(TwistStamped, 'cmd_vel'), pub(Odometry, 'guidance/reference')
-    state, out, ref_msg, st = pub(Float64MultiArray, 'guidance/status'), TwistStamped(), \
-        Odometry(), status(14, 0)
-    def on_odometry(m):
-        out.header.stamp = ref_msg.header.stamp = m.header.stamp
-        cmd.publish(out)
-        ref.publish(ref_msg)
-        state.publish(st)
-    sub(Odometry, 'odometry', on_odometry)
+    start_guidance()
 elif role == 'velocity':
-    wrench, state = pub(WrenchStamped, 'wrench_cmd'), pub(Float64MultiArray,
-                                                          'velocity_controller/status')
-    out, st, seen = WrenchStamped(), status(5, 7), {'odometry': None, 'command': None}
-    def answer(kind, m):
-        seen[kind] = stamp_ns(m)
-        if seen['odometry'] is not None and seen['odometry'] == seen['command']:
-            out.header.stamp = m.header.stamp
-            wrench.publish(out)
-            state.publish(st)
-            seen['odometry'] = None
-    sub(Odometry, 'odometry', lambda m: answer('odometry', m))
-    sub(TwistStamped, 'cmd_vel', lambda m: answer('command', m))
+    start_velocity(1, 1)
 else:
-    setpoint, state = pub(JointState, 'thrusters/setpoint'), pub(Float64MultiArray,
-                                                                 'thrusters/status')
-    out = JointState(name=list(THRUSTER_NAMES), effort=[0.0] * len(THRUSTER_NAMES))
-    st = status(6, 5)
-    def on_wrench(m):
-        out.header.stamp = m.header.stamp
-        setpoint.publish(out)
-        got.append(time.time_ns() - stamp_ns(m))
-        state.publish(st)
-    sub(WrenchStamped, 'wrench_cmd', on_wrench)
+    start_allocator(lambda m: got.append(time.time_ns() - stamp_ns(m)))
 executor, _ = make_executor('events')
 executor.add_node(node)
 try:
@@ -565,15 +598,11 @@ import json, sys, time
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.parameter import Parameter
-from geometry_msgs.msg import TwistStamped, WrenchStamped
-from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
-from auv_msgs_py import conversions as cv
-from auv_msgs_py.contract import THRUSTER_NAMES, TOPICS, message_class
+from auv_msgs_py.contract import TOPICS, message_class
 from auv_msgs_py.node_main import make_executor
 from auv_msgs_py.qos import qos_for, RECORDER_QOS
+""" + _ROLES + """
 role, hold, n = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
 DT_NS = int(sys.argv[4])
 rclpy.init()
@@ -585,11 +614,6 @@ def pub(kind, topic):
     return node.create_publisher(kind, name(topic), qos_for(topic))
 def sub(kind, topic, callback):
     node.create_subscription(kind, name(topic), callback, qos_for(topic))
-def status(scalars, vectors):
-    return cv.status_to_msg({**{f's{i}': 0.0 for i in range(scalars)},
-                             **{f'v{i}': [0.0] * 5 for i in range(vectors)}})
-def stamp_ns(m):
-    return m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
 steps = []
 if role == 'plant':
     clock, odom, tick, msg = pub(Clock, '/clock'), pub(Odometry, 'odometry'), Clock(), Odometry()
@@ -627,39 +651,11 @@ elif role == 'disturbance':
         wrench.publish(w)
     sub(Clock, '/clock', on_clock)
 elif role == 'guidance':
-    cmd, ref = pub(TwistStamped, 'cmd_vel'), pub(Odometry, 'guidance/reference')
-    state, out, ref_msg, st = pub(Float64MultiArray, 'guidance/status'), TwistStamped(), \\
-        Odometry(), status(14, 0)
-    def on_odometry(m):
-        out.header.stamp = ref_msg.header.stamp = m.header.stamp
-        cmd.publish(out)
-        ref.publish(ref_msg)
-        state.publish(st)
-    sub(Odometry, 'odometry', on_odometry)
+    start_guidance()
 elif role == 'velocity':
-    wrench, state = pub(WrenchStamped, 'wrench_cmd'), pub(Float64MultiArray,
-                                                          'velocity_controller/status')
-    out, st, seen = WrenchStamped(), status(5, 7), {'odometry': None, 'command': None}
-    def answer(kind, m):
-        seen[kind] = stamp_ns(m)
-        ns = seen['odometry']
-        if ns is not None and (ns // DT_NS % hold or seen['command'] == ns):
-            out.header.stamp = m.header.stamp
-            wrench.publish(out)
-            state.publish(st)
-            seen['odometry'] = None
-    sub(Odometry, 'odometry', lambda m: answer('odometry', m))
-    sub(TwistStamped, 'cmd_vel', lambda m: answer('command', m))
+    start_velocity(hold, DT_NS)
 elif role == 'allocator':
-    setpoint, state = pub(JointState, 'thrusters/setpoint'), pub(Float64MultiArray,
-                                                                 'thrusters/status')
-    out = JointState(name=list(THRUSTER_NAMES), effort=[0.0] * len(THRUSTER_NAMES))
-    st = status(6, 5)
-    def on_wrench(m):
-        out.header.stamp = m.header.stamp
-        setpoint.publish(out)
-        state.publish(st)
-    sub(WrenchStamped, 'wrench_cmd', on_wrench)
+    start_allocator(lambda m: None)
 else:
     taken = [0]
     for t in TOPICS.values():
@@ -712,25 +708,12 @@ def bench_lockstep_messages(cfg: BenchConfig, domain_id: int) -> dict[str, Any]:
         procs = [subprocess.Popen([sys.executable, '-c', _LOCKSTEP, role, *args], env=env,
                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                   start_new_session=True) for role in _LOCKSTEP_ROLES]
-        plant, others = procs[-1], procs[:-1]
-        try:
-            try:
-                out, err = plant.communicate(timeout=60.0 + 0.05 * (n_warm + n))
-            except subprocess.TimeoutExpired:
-                plant.kill()
-                out, err = plant.communicate()
-        finally:
-            for proc in others:
-                proc.send_signal(signal.SIGINT)
-            errors = []
-            for role, proc in zip(_LOCKSTEP_ROLES[:-1], others, strict=True):
-                try:
-                    errors.append((role, proc.communicate(timeout=10.0)[1]))
-                except subprocess.TimeoutExpired:
-                    proc.kill()
-                    errors.append((role, proc.communicate()[1]))
+        plant = procs[-1]
+        out, err, errors = _wait_then_stop(plant, procs[:-1], 60.0 + 0.05 * (n_warm + n))
     if plant.returncode != 0 or not out.strip():
-        said = '; '.join(f'{role}: {text[-300:]}' for role, text in errors if text.strip())
+        said = '; '.join(f'{role}: {text[-300:]}'
+                         for role, text in zip(_LOCKSTEP_ROLES[:-1], errors, strict=True)
+                         if text.strip())
         raise RuntimeError(f'bench lockstep messages: the plant failed ({plant.returncode}): '
                            f"{err[-500:]}{'; ' + said if said else ''}")
     steps = np.asarray(json.loads(out.strip().splitlines()[-1])['steps'][n_warm:])

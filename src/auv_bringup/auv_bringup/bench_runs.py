@@ -589,17 +589,18 @@ def bench_path(cfg: BenchConfig, domain_id: int, busy: int = 0) -> dict[str, Any
 #: ``guidance`` each odometry sample with the command, the reference and its status;
 #: ``velocity`` the sample with the wrench and its status, waiting for the command of the same
 #: stamp only every ``hold``-th step (the held command between MPC solves); ``allocator`` the
-#: wrench with the setpoints and its status; ``recorder`` takes every topic raw, as the
-#: recorder subscribes, and drops it. All but the plant run on ``/clock`` time
-#: (``use_sim_time``, as the launcher starts them), on the graph's executor, with the
-#: contract's QoS. The plant prints the wall time [s, ``time.time``] of every step.
+#: wrench with the setpoints and its status; ``recorder`` takes raw, as the recorder
+#: subscribes, every topic of ``RECORDED_TOPICS`` that the others send each step, and drops
+#: it. All but the plant run on ``/clock`` time (``use_sim_time``, as the launcher starts
+#: them), on the graph's executor, with the contract's QoS. The plant prints the wall time
+#: [s, ``time.time``] of every step.
 _LOCKSTEP = """
 import json, sys, time
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
-from auv_msgs_py.contract import TOPICS, message_class
+from auv_msgs_py.contract import RECORDED_TOPICS, TOPICS, message_class
 from auv_msgs_py.node_main import make_executor
 from auv_msgs_py.qos import qos_for, RECORDER_QOS
 """ + _ROLES + """
@@ -658,7 +659,7 @@ elif role == 'allocator':
     start_allocator(lambda m: None)
 else:
     taken = [0]
-    for t in TOPICS.values():
+    for t in (TOPICS[name] for name in RECORDED_TOPICS):   # the recorder's, sent each step
         if t.publisher in ('plant', 'disturbance', 'guidance', 'velocity_controller',
                            'allocator') and t.qos != 'latched' and t.relative != 'plant/status':
             node.create_subscription(message_class(t.type), name(t.relative),
